@@ -1,0 +1,1 @@
+"""Pictures: offscreen MuJoCo renderings and matplotlib figures."""

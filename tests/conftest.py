@@ -1,0 +1,38 @@
+"""Shared fixtures. MuJoCo's offscreen backend must be chosen before mujoco is imported."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from juggle.model.robot import load_robot
+
+
+@pytest.fixture(scope="session")
+def robot():
+    """The packaged 4-DoF WAM with funnel, loaded once."""
+    return load_robot()
+
+
+@pytest.fixture(scope="session")
+def mj_model(robot):
+    """MuJoCo model of the same file."""
+    return robot.mujoco_model()
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator: every test draws the same numbers on every run."""
+    return np.random.default_rng(20261213)
+
+
+def random_states(robot, rng, n):
+    """n joint states (q, qd, qdd) inside the position limits, with lively speeds."""
+    lo = np.array(robot.pin_model.lowerPositionLimit) + 0.05
+    hi = np.array(robot.pin_model.upperPositionLimit) - 0.05
+    q = rng.uniform(lo, hi, size=(n, 4))
+    qd = rng.normal(scale=3.0, size=(n, 4))
+    qdd = rng.normal(scale=20.0, size=(n, 4))
+    return q, qd, qdd

@@ -1,0 +1,51 @@
+"""Batched chain kinematics: equal to Pinocchio, derivatives equal to finite differences."""
+
+import numpy as np
+
+from juggle.model.chain import ChainKinematics
+from juggle.model.kinematics import Kinematics
+from tests.conftest import random_states
+from tests.model.test_kinematics import assert_rel_close
+
+
+def test_batch_equals_pinocchio(robot, rng):
+    chain, kin = ChainKinematics(robot), Kinematics(robot)
+    q, qd, qdd = random_states(robot, rng, 60)
+    m = chain.motion(q, qd, qdd)
+    for i in range(len(q)):
+        s = kin.state(q[i], qd[i], qdd[i])
+        jac = kin.state_jacobians(q[i], qd[i], qdd[i])
+        for name in ("x", "xd", "xdd", "axis"):
+            assert np.abs(getattr(m, name)[i] - getattr(s, name)).max() < 1e-10
+        for name, value in jac.items():
+            assert np.abs(getattr(m, name)[i] - value).max() < 1e-9, name
+
+
+def test_batch_derivatives_match_finite_differences(robot, rng):
+    chain = ChainKinematics(robot)
+    q, qd, qdd = random_states(robot, rng, 40)
+    m = chain.motion(q, qd, qdd)
+
+    def values(qq, qqd, qqdd):
+        v = chain.motion(qq, qqd, qqdd, jacobians=False)
+        return np.concatenate([v.x, v.xd, v.xdd, v.axis], axis=1)
+
+    h = 1e-6
+    for j in range(4):
+        e = np.zeros(4)
+        e[j] = h
+        dq = (values(q + e, qd, qdd) - values(q - e, qd, qdd)) / (2 * h)
+        dqd = (values(q, qd + e, qdd) - values(q, qd - e, qdd)) / (2 * h)
+        dqdd = (values(q, qd, qdd + e) - values(q, qd, qdd - e)) / (2 * h)
+        assert_rel_close(np.concatenate([m.x_q, m.xd_q, m.xdd_q, m.axis_q], 1)[:, :, j], dq)
+        assert_rel_close(np.concatenate([m.xd_qd, m.xdd_qd], 1)[:, :, j], dqd[:, 3:9])
+        assert_rel_close(m.xdd_qdd[:, :, j], dqdd[:, 6:9])
+
+
+def test_without_jacobians_gives_same_values(robot, rng):
+    chain = ChainKinematics(robot)
+    q, qd, qdd = random_states(robot, rng, 10)
+    a, b = chain.motion(q, qd, qdd), chain.motion(q, qd, qdd, jacobians=False)
+    for name in ("x", "xd", "xdd", "axis"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=1e-13)
+    assert b.x_q is None

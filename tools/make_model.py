@@ -1,0 +1,33 @@
+"""Regenerate juggle/model/assets/wam4_funnel.xml from the facts in juggle/model/wam4.py.
+
+Usage: python tools/make_model.py [--check]
+With --check, exit 1 if the committed file differs from what the generator would write.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from juggle.model.mjcf import build_wam_mjcf
+from juggle.model.robot import DEFAULT_MJCF
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="only compare, do not write")
+    args = parser.parse_args()
+    text = build_wam_mjcf()
+    path = Path(DEFAULT_MJCF)
+    if args.check:
+        same = path.exists() and path.read_text() == text
+        print(f"{path}: {'up to date' if same else 'differs from the generator'}")
+        return 0 if same else 1
+    path.write_text(text)
+    print(f"wrote {path} ({len(text)} bytes)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
