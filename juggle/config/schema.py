@@ -7,6 +7,7 @@ frame of :mod:`juggle.model.wam4` (floor origin below the shoulder, x forward, y
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from juggle.config.fields import ConfigError, section, setting
@@ -79,6 +80,17 @@ class BallsConfig:
     count: int = setting(3, "Number of balls in play.", ge=1, le=8)
     radius: float = setting(0.034, "Ball radius [m] (68 mm balls).", gt=0, le=0.06)
     mass: float = setting(0.115, "Ball mass [kg].", gt=0)
+    drag_coefficient: float = setting(
+        0.47, "Aerodynamic drag coefficient C_d of a ball (sphere: 0.47; 0 switches drag off). "
+        "Quadratic drag, a = -k |v| v with k = rho C_d pi r^2 / (2 m).", ge=0, le=2,
+    )
+    air_density: float = setting(1.2, "Air density rho [kg/m^3].", ge=0)
+
+    @property
+    def drag_k(self) -> float:
+        """Quadratic drag constant k [1/m]: the deceleration is k |v|^2 along -v."""
+        return self.air_density * self.drag_coefficient * math.pi * self.radius**2 / (
+            2.0 * self.mass)
 
 
 @dataclass(frozen=True)
@@ -139,10 +151,11 @@ class PartnerConfig:
         0.05, "Standard deviation of the interval between throws [s] (clipped at 3 sigma).", ge=0
     )
     region_min: tuple[float, ...] = setting(
-        (1.00, 0.40, 0.60), "Partner's bounding region, lower corner [m].", length=3
+        (1.05, 0.45, 0.60), "Partner's bounding region (where the hands are), lower corner "
+        "[m].", length=3
     )
     region_max: tuple[float, ...] = setting(
-        (1.80, 1.10, 1.60), "Partner's bounding region, upper corner [m].", length=3
+        (1.60, 1.00, 1.50), "Partner's bounding region, upper corner [m].", length=3
     )
 
     def validate(self, prefix: str) -> None:
@@ -150,6 +163,74 @@ class PartnerConfig:
             self.region_min, self.region_max, _join(prefix, "region_min"),
             _join(prefix, "region_max")
         )
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Ball tracking: association, the switching Kalman filter, phases and prediction."""
+
+    gate: float = setting(
+        16.27, "Association gate on the squared Mahalanobis distance (chi^2, 3 dof; 16.27 is "
+        "99.9%).", gt=0,
+    )
+    birth_frames: int = setting(
+        3, "Consecutive frames a new marker must persist before it becomes a ball track "
+        "(single-frame ghosts never do).", ge=1, le=50,
+    )
+    coast_time: float = setting(
+        0.25, "How long a ball in flight is predicted through missing frames before its "
+        "track ends [s].", gt=0,
+    )
+    held_coast_time: float = setting(
+        1.5, "The same for a held ball (hands occlude markers) [s].", gt=0,
+    )
+    carry_noise: float = setting(
+        0.25, "Carry model: random-walk position noise density [m/sqrt(s)]; per 10 ms frame "
+        "a standard deviation of 2.5 cm, high next to the flight model (as the paper says) yet "
+        "below the spacing of two balls in one hand.", gt=0,
+    )
+    flight_noise: float = setting(
+        0.5, "Flight model: white acceleration noise density [m/s^1.5] (covers drag and "
+        "spin).", gt=0,
+    )
+    robot_radius: float = setting(
+        0.15, "A ball closer than this to the funnel origin is carried by the robot [m].", gt=0,
+    )
+    robot_hysteresis: float = setting(
+        0.05, "It counts as released only beyond robot_radius + this [m].", ge=0,
+    )
+    partner_margin: float = setting(
+        0.10, "Hysteresis of the partner region: a held ball leaves it only this far outside "
+        "[m].", ge=0,
+    )
+    floor_z: float = setting(0.10, "Below this height a ball has fallen to the ground [m].")
+    min_speed: float = setting(
+        0.5, "A new track starts in flight only above this speed [m/s].", ge=0,
+    )
+    release_speed: float = setting(
+        2.0, "A held ball whose last release_samples measurements follow one free-flight "
+        "parabola faster than this has been thrown, even inside the partner region [m/s].",
+        gt=0,
+    )
+    release_samples: int = setting(
+        5, "Measurements that must follow the parabola to detect a release.", ge=3, le=20,
+    )
+    fit_window: int = setting(
+        200, "Most recent measurements of the current flight used by the touchdown fit.", ge=3,
+    )
+    min_fit_samples: int = setting(
+        4, "Measurements a flight needs before it gets a touchdown prediction.", ge=3,
+    )
+    volume_min: tuple[float, ...] = setting(
+        (-5.0, -5.0, -1.0), "Markers outside this box are rejected, lower corner [m].", length=3
+    )
+    volume_max: tuple[float, ...] = setting(
+        (5.0, 5.0, 5.0), "Upper corner of that box [m].", length=3
+    )
+
+    def validate(self, prefix: str) -> None:
+        _require_below(self.volume_min, self.volume_max, _join(prefix, "volume_min"),
+                       _join(prefix, "volume_max"))
 
 
 @dataclass(frozen=True)
@@ -209,6 +290,7 @@ class Config:
     catch: CatchConfig = section(CatchConfig, "The catch plane and workspace.")
     throw: ThrowConfig = section(ThrowConfig, "The robot's throws.")
     partner: PartnerConfig = section(PartnerConfig, "The partner.")
+    tracking: TrackingConfig = section(TrackingConfig, "Ball tracking.")
     control: ControlConfig = section(ControlConfig, "The controller.")
     mocap: MocapConfig = section(MocapConfig, "Motion capture.")
     planner: PlannerConfig = section(PlannerConfig, "The planner.")

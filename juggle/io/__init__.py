@@ -1,0 +1,1 @@
+"""Reading and writing files: mocap takes, track tables."""
