@@ -231,6 +231,11 @@ class TrackingConfig:
     def validate(self, prefix: str) -> None:
         _require_below(self.volume_min, self.volume_max, _join(prefix, "volume_min"),
                        _join(prefix, "volume_max"))
+        if self.min_fit_samples > self.fit_window:
+            raise ConfigError(
+                f"{_join(prefix, 'min_fit_samples')} = {self.min_fit_samples}: must not exceed "
+                f"{_join(prefix, 'fit_window')} = {self.fit_window}"
+            )
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -73,11 +74,13 @@ class DragTable:
         a, b = self._dpl[i], self._dpl[i + 1]  # type: ignore[attr-defined]
         return [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
 
-    def dv_list(self, tau: float) -> list[float]:
-        """Velocity deviation at one time ``tau`` [s], as three floats."""
+    def deviations(self, tau: float) -> tuple[list[float], list[float]]:
+        """Position and velocity deviations at one time ``tau`` [s], three floats each."""
         i, w = self._locate(tau)
-        a, b = self._dvl[i], self._dvl[i + 1]  # type: ignore[attr-defined]
-        return [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
+        a, b = self._dpl[i], self._dpl[i + 1]  # type: ignore[attr-defined]
+        c, d = self._dvl[i], self._dvl[i + 1]  # type: ignore[attr-defined]
+        return ([a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])],
+                [c[0] + w * (d[0] - c[0]), c[1] + w * (d[1] - c[1]), c[2] + w * (d[2] - c[2])])
 
     def at(self, tau: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Deviations (dp, dv) at ``tau`` by linear interpolation (clamped at the grid's ends):
@@ -152,26 +155,30 @@ class BallisticFit:
 
 
 def crossing(t0: float, p0: list[float], v0: list[float], cx: list[float], cy: list[float],
-             cz: list[float], drag: DragTable | None, plane_z: float) -> Touchdown | None:
+             cz: list[float], drag: DragTable | None, plane_z: float,
+             shift: float | None = None) -> Touchdown | None:
     """Descending crossing of z = ``plane_z`` by the flight (t0, p0, v0) [s, m, m/s] with the
-    per-axis parameter covariances (var p0, cov(p0, v0), var v0) and an optional drag table."""
-    target = plane_z
+    per-axis parameter covariances (var p0, cov(p0, v0), var v0) and an optional drag table.
+
+    Drag-free, the crossing is the larger root of a quadratic. With drag, the deviation
+    ``dp_z`` at the crossing lowers the flight, which is the same as raising the plane by it:
+    the quadratic is solved again for the shifted plane until the shift settles (it changes by
+    millimetres per step). ``shift`` is a starting guess of ``dp_z`` (the last frame's), which
+    saves those steps when the flight is tracked frame by frame: from one frame to the next the
+    deviation at the crossing moves by a fraction of a millimetre, so one solve suffices.
+    """
     dp: list[float] = [0.0, 0.0, 0.0]
     dv: list[float] = [0.0, 0.0, 0.0]
     tau = 0.0
-    # Drag-free: the larger root of the quadratic. With drag, the deviation at the current guess
-    # shifts the plane and the quadratic is solved again (a fixed point; the deviation changes by
-    # millimetres per step, so three steps reach far below the noise).
-    for _ in range(1 if drag is None else 3):
+    target = plane_z if shift is None else plane_z - shift
+    for _ in range(1 if drag is None or shift is not None else 3):
         disc = v0[2] * v0[2] + 2.0 * G * (p0[2] - target)
         if disc < 0.0:
             return None
         tau = (v0[2] + math.sqrt(disc)) / G
         if drag is not None:
-            dp = drag.dp_list(tau)
+            dp, dv = drag.deviations(tau)
             target = plane_z - dp[2]
-    if drag is not None:
-        dv = drag.dv_list(tau)
     vel = [v0[0] + dv[0], v0[1] + dv[1], v0[2] - G * tau + dv[2]]
     if vel[2] >= 0.0:
         return None
@@ -256,24 +263,46 @@ def fit_ballistic(t: np.ndarray, x: np.ndarray, sigma: np.ndarray, k: float = 0.
     return BallisticFit(t0, p0, v0, cov, n, float(t[-1]), table)
 
 
-def ballistic_run(t: np.ndarray, x: np.ndarray, sigma: np.ndarray, threshold: float = 3.5
-                  ) -> int:
-    """How many of the newest samples form one free flight (at least 3, else 0).
+class BallisticRun(NamedTuple):
+    """The newest samples that one free flight explains, and that flight at the newest sample.
+
+    Attributes:
+        n: number of samples in the run (0: fewer than 3 samples, or no run).
+        position, velocity: fitted state at the newest sample [m], [m/s] (3 floats each).
+        var_p, var_v, cov_pv: its per-axis variances and covariance (3 floats each).
+    """
+
+    n: int
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    var_p: tuple[float, float, float]
+    var_v: tuple[float, float, float]
+    cov_pv: tuple[float, float, float]
+
+
+_NO_RUN = BallisticRun(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
+
+
+def ballistic_run(t: Sequence[float], x: Sequence[Sequence[float]],
+                  sigma: Sequence[float] | np.ndarray,
+                  threshold: float = 3.5) -> BallisticRun:
+    """The newest samples (times ``t`` [s], positions ``x`` [m]) that form one free flight.
 
     Starting from the newest three, older samples are added one at a time while the fit of the
     newer ones predicts each within ``threshold`` standard deviations of the prediction error
     (noise plus the fit's extrapolation uncertainty) on every axis. The prediction test catches
     the sample before a release (or after a catch): a fit that includes it would bend to absorb
-    the kink, a prediction cannot. Running sums keep each step O(1).
+    the kink, a prediction cannot. Running sums keep each step O(1); plain floats throughout.
     """
     n = len(t)
     if n < 3:
-        return 0
+        return _NO_RUN
     tl = float(t[-1])
     taus = [float(v) - tl for v in t]  # <= 0, relative to the newest sample
     ys = [[float(a), float(b), float(c) + 0.5 * G * tau * tau]
-          for (a, b, c), tau in zip(x.tolist(), taus, strict=True)]
-    lim = [threshold * float(s) for s in sigma]
+          for (a, b, c), tau in zip(x, taus, strict=True)]
+    sig = [float(s) for s in sigma]
+    lim = [threshold * s for s in sig]
     s0 = s1 = s2 = 0.0
     sy, sty = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
 
@@ -303,7 +332,7 @@ def ballistic_run(t: np.ndarray, x: np.ndarray, sigma: np.ndarray, threshold: fl
     for j in (n - 1, n - 2, n - 3):
         include(j)
     if any(misses(j, own=True) for j in (n - 1, n - 2, n - 3)):
-        return 0
+        return _NO_RUN
     run = 3
     while run < n:
         j = n - run - 1
@@ -311,4 +340,11 @@ def ballistic_run(t: np.ndarray, x: np.ndarray, sigma: np.ndarray, threshold: fl
             break
         include(j)
         run += 1
-    return run
+    det = s0 * s2 - s1 * s1
+    # tau = 0 at the newest sample: the fit's intercept and slope are the state there
+    p = tuple((s2 * sy[a] - s1 * sty[a]) / det for a in range(3))
+    v = tuple((s0 * sty[a] - s1 * sy[a]) / det for a in range(3))
+    var = [s * s for s in sig]
+    return BallisticRun(run, p, v, tuple(w * s2 / det for w in var),  # type: ignore[arg-type]
+                        tuple(w * s0 / det for w in var),  # type: ignore[arg-type]
+                        tuple(-w * s1 / det for w in var))  # type: ignore[arg-type]

@@ -76,26 +76,26 @@ class BallFilter:
         """Advance by ``dt`` [s]; ``shift`` (3,) [m] moves a carried ball with its carrier."""
         if dt <= 0.0:
             return
-        p, v, p00, p01, p11 = self.p, self.v, self.p00, self.p01, self.p11
         if self.landing:
-            for a in range(3):
-                self.anchor_var[a] += carry_q * dt
+            q = carry_q * dt
+            a = self.anchor_var
+            self.anchor_var = [a[0] + q, a[1] + q, a[2] + q]
+        (px, py, pz), (c0, c1, c2) = self.p, self.p00
         if self.flight:
-            q3, q2, q1 = flight_q * dt**3 / 3.0, flight_q * dt * dt / 2.0, flight_q * dt
-            for a in range(3):
-                p[a] += v[a] * dt
-                p00[a] += 2.0 * dt * p01[a] + dt * dt * p11[a] + q3
-                p01[a] += dt * p11[a] + q2
-                p11[a] += q1
-            p[2] -= 0.5 * G * dt * dt
-            v[2] -= G * dt
+            (vx, vy, vz), (x0, x1, x2), (w0, w1, w2) = self.v, self.p01, self.p11
+            dt2 = dt * dt
+            q3, q2, q1 = flight_q * dt2 * dt / 3.0, flight_q * dt2 / 2.0, flight_q * dt
+            self.p = [px + vx * dt, py + vy * dt, pz + vz * dt - 0.5 * G * dt2]
+            self.v = [vx, vy, vz - G * dt]
+            self.p00 = [c0 + 2.0 * dt * x0 + dt2 * w0 + q3, c1 + 2.0 * dt * x1 + dt2 * w1 + q3,
+                        c2 + 2.0 * dt * x2 + dt2 * w2 + q3]
+            self.p01 = [x0 + dt * w0 + q2, x1 + dt * w1 + q2, x2 + dt * w2 + q2]
+            self.p11 = [w0 + q1, w1 + q1, w2 + q1]
         else:
             q = carry_q * dt
-            for a in range(3):
-                p00[a] += q
+            self.p00 = [c0 + q, c1 + q, c2 + q]
             if shift is not None:
-                for a in range(3):
-                    p[a] += shift[a]
+                self.p = [px + shift[0], py + shift[1], pz + shift[2]]
 
     def distance2(self, z: Vec3, r: Vec3) -> float:
         """Squared Mahalanobis distance of a measurement ``z`` (3,) with noise variance ``r``
@@ -112,6 +112,8 @@ class BallFilter:
         millimetres. For a landing ball the likelier of its two models counts.
         """
         d = _d2(z, self.p, self.p00, r)
+        if not self.landing:
+            return d, d + _logdet(self.p00, r)
         best = (d, d + _logdet(self.p00, r))
         if self.landing:
             da = _d2(z, self.anchor, self.anchor_var, r)
@@ -125,18 +127,19 @@ class BallFilter:
         if self.landing and _d2(z, self.p, self.p00, r) > LANDING_SWITCH:
             self.p, self.p00 = list(self.anchor), list(self.anchor_var)
             self.set_carry()  # caught: carry on from the last estimate
-        p, v, p00, p01, p11 = self.p, self.v, self.p00, self.p01, self.p11
-        for a in range(3):
-            s = p00[a] + r[a]
-            k0, k1 = p00[a] / s, p01[a] / s
-            nu = z[a] - p[a]
-            p[a] += k0 * nu
-            v[a] += k1 * nu
-            p11[a] -= k1 * p01[a]
-            p00[a] *= r[a] / s
-            p01[a] *= r[a] / s
+        (px, py, pz), (vx, vy, vz) = self.p, self.v
+        (c0, c1, c2), (x0, x1, x2), (w0, w1, w2) = self.p00, self.p01, self.p11
+        r0, r1, r2 = r
+        s0, s1, s2 = c0 + r0, c1 + r1, c2 + r2
+        n0, n1, n2 = z[0] - px, z[1] - py, z[2] - pz
+        a0, a1, a2 = r0 / s0, r1 / s1, r2 / s2  # 1 - position gain
+        self.p = [px + c0 / s0 * n0, py + c1 / s1 * n1, pz + c2 / s2 * n2]
+        self.v = [vx + x0 / s0 * n0, vy + x1 / s1 * n1, vz + x2 / s2 * n2]
+        self.p11 = [w0 - x0 * x0 / s0, w1 - x1 * x1 / s1, w2 - x2 * x2 / s2]
+        self.p00 = [c0 * a0, c1 * a1, c2 * a2]
+        self.p01 = [x0 * a0, x1 * a1, x2 * a2]
         if self.landing:
-            self.anchor, self.anchor_var = list(p), list(p00)
+            self.anchor, self.anchor_var = list(self.p), list(self.p00)
 
     def position(self) -> np.ndarray:
         """Estimated position (3,) [m]."""

@@ -10,9 +10,12 @@ samples to well below the measurement noise (tested).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from juggle.tracking.ballistics import (
+    GRID_STEP,
     BallisticFit,
     DragTable,
     G,
@@ -45,6 +48,7 @@ class FlightFit:
         self._since = 0
         self._fit: BallisticFit | None = None
         self.added = 0  # samples ever added (changes whenever the fit does)
+        self._shift: float | None = None  # drag deviation dp_z at the last crossing [m]
 
     def __len__(self) -> int:
         return len(self._tau) - self._start
@@ -55,15 +59,24 @@ class FlightFit:
             self.t0 = t
         tau = t - self.t0
         xl = x.tolist() if isinstance(x, np.ndarray) else list(x)
-        y = [xl[0], xl[1], xl[2] + 0.5 * G * tau * tau]
+        y0, y1, y2 = xl[0], xl[1], xl[2] + 0.5 * G * tau * tau
         if self._table is not None:
             d = self._table.dp_list(tau)
-            y = [y[0] - d[0], y[1] - d[1], y[2] - d[2]]
+            y0, y1, y2 = y0 - d[0], y1 - d[1], y2 - d[2]
         self._tau.append(tau)
         self._x.append(xl)
-        self._y.append(y)
-        self._accumulate(tau, y, 1.0)
-        if len(self) > self.window:
+        self._y.append([y0, y1, y2])
+        s = self._sums
+        s[0] += 1.0
+        s[1] += tau
+        s[2] += tau * tau
+        s[3] += y0
+        s[4] += y1
+        s[5] += y2
+        s[6] += tau * y0
+        s[7] += tau * y1
+        s[8] += tau * y2
+        if len(self._tau) - self._start > self.window:
             j = self._start
             self._accumulate(self._tau[j], self._y[j], -1.0)
             self._start += 1
@@ -73,8 +86,8 @@ class FlightFit:
         self._since += 1
         self.added += 1
         self._fit = None
-        if self.k > 0.0 and len(self) >= 3 and (self._table is None
-                                                 or self._since >= self.refresh_every):
+        if self.k > 0.0 and s[0] >= 3.0 and (self._table is None
+                                              or self._since >= self.refresh_every):
             self._refresh()
 
     def fit(self) -> BallisticFit | None:
@@ -106,9 +119,14 @@ class FlightFit:
         a, b, c = s2 / det, -s1 / det, n / det
         v = self._varl
         assert self.t0 is not None
-        return crossing(self.t0, p0, v0, [a * v[0], b * v[0], c * v[0]],
-                        [a * v[1], b * v[1], c * v[1]], [a * v[2], b * v[2], c * v[2]],
-                        self._table, self.plane_z)
+        td = crossing(self.t0, p0, v0, [a * v[0], b * v[0], c * v[0]],
+                      [a * v[1], b * v[1], c * v[1]], [a * v[2], b * v[2], c * v[2]],
+                      self._table, self.plane_z, self._shift)
+        if self._table is not None and td is not None:
+            # remember how far drag lowered this crossing: next frame's first guess
+            self._shift = float(p0[2] + v0[2] * (td.t - self.t0)
+                                - 0.5 * G * (td.t - self.t0) ** 2 - self.plane_z) * -1.0
+        return td
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """The samples in the window: times (N,) [s] and positions (N, 3) [m]."""
@@ -129,26 +147,35 @@ class FlightFit:
         s[8] += sign * tau * y[2]
 
     def _refresh(self) -> None:
-        """Re-evaluate the drag deviation of every sample along the current estimate."""
+        """Re-evaluate the drag deviation of every sample along the current estimate.
+
+        The deviation lives on a regular grid from the flight's start to shortly after its
+        predicted crossing of the catch plane; it is kept from refresh to refresh, so each
+        refresh is one more Picard step from the last (two on a new grid) and the samples read
+        their deviation off the grid by linear interpolation.
+        """
         fit = self.fit()
         assert fit is not None
         tau = np.array(self._tau[self._start:])
+        n = tau.size
+        need = drag_grid(tau[-1:], float(fit.v0[2]), float(fit.p0[2]), self.plane_z)[-1]
+        table = self._table
+        if table is None or table.tau[-1] < need - 0.5 * GRID_STEP or table.tau[0] > tau[0]:
+            grid = GRID_STEP * np.arange(int(tau[0] / GRID_STEP), math.ceil(need / GRID_STEP) + 1)
+            grid[0] = min(grid[0], float(tau[0]))
+            dv = np.zeros((grid.size, 3))
+            steps = 2
+        else:
+            grid, dv, steps = table.tau, table.dv, 1
+        v0 = fit.v0
+        for _ in range(steps):
+            dp, dv = drag_step(grid, v0, dv, self.k)
+        self._table = DragTable(grid, dp, dv)
         base = np.array(self._x[self._start:])
         base[:, 2] += 0.5 * G * tau * tau
-        grid = drag_grid(tau, float(fit.v0[2]), float(fit.p0[2]), self.plane_z)
-        dv = np.zeros((grid.size, 3)) if self._table is None else self._table.at(grid)[1]
-        n = tau.size
-        s1, s2 = float(tau.sum()), float(tau @ tau)
-        det = n * s2 - s1 * s1
-        v0 = fit.v0
-        dp, dv = drag_step(grid, v0, dv, self.k)
-        y = base - dp[:n]
-        v0 = (n * (tau @ y) - s1 * y.sum(axis=0)) / det
-        dp, dv = drag_step(grid, v0, dv, self.k)
-        self._table = DragTable(grid, dp, dv)
-        y = base - dp[:n]
+        y = base - np.stack([np.interp(tau, grid, dp[:, i]) for i in range(3)], axis=1)
         self._y[self._start:] = y.tolist()
         sy, sty = y.sum(axis=0).tolist(), (tau @ y).tolist()
-        self._sums = [float(n), s1, s2, *sy, *sty]
+        self._sums = [float(n), float(tau.sum()), float(tau @ tau), *sy, *sty]
         self._since = 0
         self._fit = None

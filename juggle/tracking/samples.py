@@ -28,6 +28,11 @@ class Samples:
         x = np.array([b for _, b in items], dtype=float).reshape(-1, 3)
         return t, x
 
+    def lists(self, n: int | None = None) -> tuple[list[float], list[list[float]]]:
+        """The newest ``n`` (default all) samples as plain lists: times, positions."""
+        items = list(self._items)[-n:] if n is not None else list(self._items)
+        return [a for a, _ in items], [b for _, b in items]
+
     def clear(self) -> None:
         """Forget every sample."""
         self._items.clear()

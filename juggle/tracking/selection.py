@@ -30,16 +30,43 @@ def point_in_polygon(x: float, y: float, polygon: np.ndarray) -> bool:
     return inside
 
 
+class Workspace:
+    """The reachable region on the catch plane: a simple polygon (V, 2) [m].
+
+    A convex counter-clockwise polygon is tested with its edge half-planes (one cross product
+    per edge), any other with :func:`point_in_polygon`.
+    """
+
+    def __init__(self, polygon: np.ndarray) -> None:
+        self.polygon = np.asarray(polygon, dtype=float)
+        pts = self.polygon.tolist()
+        n = len(pts)
+        self._edges = [(x0, y0, x1 - x0, y1 - y0)
+                       for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1], strict=True)]
+        self._convex = all(
+            ex * fy - ey * fx >= 0.0
+            for (_, _, ex, ey), (_, _, fx, fy) in zip(self._edges, self._edges[1:]
+                                                      + self._edges[:1], strict=True)
+        ) and n >= 3
+
+    def contains(self, x: float, y: float) -> bool:
+        """True if (x, y) [m] lies inside or on the boundary."""
+        if not self._convex:
+            return point_in_polygon(x, y, self.polygon)
+        return all(ex * (y - y0) - ey * (x - x0) >= 0.0 for x0, y0, ex, ey in self._edges)
+
+
 def select_ball(balls: Iterable[BallState], now: float,
-                workspace: np.ndarray) -> tuple[int, Touchdown] | None:
+                workspace: np.ndarray | Workspace) -> tuple[int, Touchdown] | None:
     """The ball labelled Flight to Robot the longest whose predicted touchdown (still ahead at
     ``now`` [s]) lies in the ``workspace`` polygon (V, 2) on the catch plane; else None."""
+    ws = workspace if isinstance(workspace, Workspace) else Workspace(workspace)
     best: BallState | None = None
     for ball in balls:
         td = ball.touchdown
         if ball.phase is not Phase.FLIGHT_TO_ROBOT or td is None or td.t <= now:
             continue
-        if not point_in_polygon(float(td.position[0]), float(td.position[1]), workspace):
+        if not ws.contains(float(td.position[0]), float(td.position[1])):
             continue
         if best is None or ball.phase_since < best.phase_since:
             best = ball

@@ -32,7 +32,7 @@ from juggle.tracking.filters import CARRY_VAR_V, BallFilter
 from juggle.tracking.flightfit import FlightFit
 from juggle.tracking.phases import Phase, PhaseGeometry, initial_phase, next_phase
 from juggle.tracking.samples import Samples
-from juggle.tracking.selection import point_in_polygon, select_ball
+from juggle.tracking.selection import Workspace, select_ball
 
 _HISTORY = 20  # recent measurements kept per ball, to start a flight from its release
 _MAX_SPEED = 15.0  # [m/s] fastest plausible ball, bounds how far a tentative track may jump
@@ -131,14 +131,18 @@ class Tracker:
         self.settings = settings
         self.stats = TrackerStats()
         self._r = [float(v) ** 2 for v in settings.meas_std]  # marker noise variance per axis
+        self._r_arr = np.array(self._r)
         self._tracks: list[_Track] = []
         self._tentative: list[_Tentative] = []
         self._next_id = 1
         self._t: float | None = None
         self._funnel: np.ndarray | None = None
         self._last: TrackerOutput = TrackerOutput(0.0, False, (), (), None, None)
-        self._workspace_centre = settings.workspace.mean(axis=0)
+        self._workspace_centre = settings.workspace.mean(axis=0).tolist()
         self._fast_step = 0.5 * settings.release_speed  # [m/s] frame steps worth a release check
+        self._volume = (settings.volume_min.tolist(), settings.volume_max.tolist())
+        self._min_fit = settings.min_fit_samples
+        self._workspace = Workspace(settings.workspace)
 
     @classmethod
     def from_config(cls, cfg: Config) -> Tracker:
@@ -172,8 +176,8 @@ class Tracker:
                 new = Phase.FLIGHT_TO_ROBOT
             if new is not track.phase:
                 self._enter(track, new, t, events)
-        balls = tuple(self._ball_state(track, t) for track in self._tracks)
-        chosen = select_ball(balls, t, self.settings.workspace)
+        balls = tuple([self._ball_state(track, t) for track in self._tracks])
+        chosen = select_ball(balls, t, self._workspace)
         self._t, self._funnel = t, fun
         self._last = TrackerOutput(t, True, balls, tuple(events),
                                    None if chosen is None else chosen[0],
@@ -193,14 +197,16 @@ class Tracker:
         if z.ndim != 2 or z.shape[1] != 3:
             return None
         self.stats.markers += len(z)
-        s = self.settings
-        ok = ((z >= s.volume_min) & (z <= s.volume_max)).all(axis=1)  # NaN compares False
-        if ok.all():
-            return z
-        finite = np.isfinite(z).all(axis=1)
-        self.stats.markers_nonfinite += int((~finite).sum())
-        self.stats.markers_outside += int((finite & ~ok).sum())
-        return z[ok]
+        (x0, y0, z0), (x1, y1, z1) = self._volume
+        keep = []
+        for i, (x, y, zz) in enumerate(z.tolist()):
+            if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= zz <= z1:  # NaN compares False
+                keep.append(i)
+            elif math.isfinite(x) and math.isfinite(y) and math.isfinite(zz):
+                self.stats.markers_outside += 1
+            else:
+                self.stats.markers_nonfinite += 1
+        return z if len(keep) == len(z) else z[keep]
 
     # ------------------------------------------------------------------ filter and association
     def _predict(self, dt: float, funnel: np.ndarray | None) -> None:
@@ -224,13 +230,27 @@ class Tracker:
         # ball cannot bend the assignment of the others toward its least-bad marker.
         cost = []
         for track in self._tracks:
-            row = []
-            for zj in zl:
-                d2, c = track.filter.score(zj, r)
-                row.append(c if d2 <= gate else _UNMATCHED)
+            f = track.filter
+            if f.landing:  # two hypotheses: score each pair with the likelier one
+                row = []
+                for zj in zl:
+                    d2, c = f.score(zj, r)
+                    row.append(c if d2 <= gate else _UNMATCHED)
+            else:
+                (px, py, pz), (vx, vy, vz) = f.p, f.p00
+                sx, sy, sz = vx + r[0], vy + r[1], vz + r[2]
+                logdet = math.log(sx * sy * sz)
+                row = []
+                for zx, zy, zz in zl:
+                    dx, dy, dz = zx - px, zy - py, zz - pz
+                    d2 = dx * dx / sx + dy * dy / sy + dz * dz / sz
+                    row.append(d2 + logdet if d2 <= gate else _UNMATCHED)
             cost.append(row)
-        rows, cols = linear_sum_assignment(np.array(cost))
-        for rr, c in zip(rows.tolist(), cols.tolist(), strict=True):
+        pairs = _row_minima(cost)
+        if pairs is None:  # rows compete for a marker: solve the assignment
+            rows, cols = linear_sum_assignment(np.array(cost))
+            pairs = list(zip(rows.tolist(), cols.tolist(), strict=True))
+        for rr, c in pairs:
             if cost[rr][c] >= _UNMATCHED:
                 continue
             free[c] = False
@@ -376,8 +396,8 @@ class Tracker:
     def _fall_cause(self, track: _Track, t: float) -> str:
         if track.phase is Phase.FLIGHT_TO_ROBOT:
             aim = track.last_aim
-            if aim is not None and point_in_polygon(float(aim.position[0]), float(aim.position[1]),
-                                                    self.settings.workspace):
+            if aim is not None and self._workspace.contains(float(aim.position[0]),
+                                                            float(aim.position[1])):
                 return ev.CAUSE_MISSED_CATCH
             return ev.CAUSE_OUTSIDE
         if track.phase is Phase.HELD_BY_ROBOT:
@@ -396,39 +416,37 @@ class Tracker:
         n = s.release_samples
         if len(track.history) < n:
             return False
-        times, pos = track.history.last(n)
-        span = float(times[-1] - times[0])
-        d = (pos[-1] - pos[0]).tolist()
-        if span <= 0.0 or (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-                           < (0.8 * s.release_speed * span) ** 2):
-            return False  # too slow to be a throw: skip the fit
-        if ballistic_run(times, pos, s.meas_std) < n:
+        times, pos = track.history.lists(n)
+        run = ballistic_run(times, pos, s.meas_std)
+        if run.n < n:
             return False
-        v = fit_ballistic(times, pos, s.meas_std).velocity(times[-1])
-        toward = self._workspace_centre - pos[-1, :2]
-        return float(np.linalg.norm(v)) >= s.release_speed and float(v[:2] @ toward) > 0.0
+        vx, vy, vz = run.velocity
+        cx, cy = self._workspace_centre
+        x, y = pos[-1][0], pos[-1][1]
+        fast = vx * vx + vy * vy + vz * vz >= s.release_speed**2
+        return fast and vx * (cx - x) + vy * (cy - y) > 0.0
 
     def _start_flight(self, track: _Track, t: float) -> float:
         """Switch to the ballistic model, starting the flight at the release: the longest run of
         recent measurements that one free flight explains (drag is negligible over so few).
         Returns the time of the flight's first measurement [s]."""
         s = self.settings
-        times, pos = track.history.last()
+        times, pos = track.history.lists()
         track.flight = self._new_flight()
-        n = ballistic_run(times, pos, s.meas_std)
+        run = ballistic_run(times, pos, s.meas_std)
+        n = run.n
         if n == 0:
             track.filter.set_flight(list(track.filter.p), (0.0, 0.0, 0.0), self._r, (25.0,) * 3,
                                     (0.0, 0.0, 0.0))
             n = min(len(times), 1)
         else:
-            fit = fit_ballistic(times[-n:], pos[-n:], s.meas_std)
-            p, v, var_p, var_v, cov_pv = _fit_state(fit, t)
             # a short run may still hold a sample from just before the release: do not let the
             # filter trust its velocity more than the next frames can correct
-            var_v = np.maximum(var_v, _MIN_FLIGHT_STD_V**2)
-            track.filter.set_flight(p, v, var_p, var_v, cov_pv)
+            var_v = [max(v, _MIN_FLIGHT_STD_V**2) for v in run.var_v]
+            track.filter.set_flight(run.position, run.velocity, run.var_p, var_v, run.cov_pv)
+            track.filter.predict(t - times[-1], s.carry_q, s.flight_q)
         for ts, x in zip(times[-n:], pos[-n:], strict=True):
-            track.flight.add(float(ts), x)
+            track.flight.add(ts, x)
         return float(times[-n]) if n else t
 
     def _new_flight(self) -> FlightFit:
@@ -448,9 +466,8 @@ class Tracker:
 
     # ------------------------------------------------------------------ output
     def _ball_state(self, track: _Track, t: float) -> BallState:
-        s = self.settings
         flight = track.flight
-        if flight is not None and len(flight) >= s.min_fit_samples:
+        if flight is not None and flight.added >= self._min_fit:
             if track.fit_count != flight.added:
                 track.fit_count = flight.added
                 td = flight.crossing()
@@ -460,8 +477,25 @@ class Tracker:
             elif track.touchdown is not None and track.touchdown.t < t:
                 track.touchdown = None
         f = track.filter
-        return BallState(track.id, track.phase, track.phase_since, f.flight, f.position(),
-                         f.velocity(), f.position_std(), track.last_seen, track.touchdown)
+        v0, v1, v2 = f.p00
+        return BallState(track.id, track.phase, track.phase_since, f.flight, np.array(f.p),
+                         np.array(f.v), np.array([math.sqrt(v0), math.sqrt(v1), math.sqrt(v2)]),
+                         track.last_seen, track.touchdown)
+
+
+def _row_minima(cost: list[list[float]]) -> list[tuple[int, int]] | None:
+    """Each row's cheapest column, if no two rows want the same one (then that assignment is
+    optimal: every row pays its minimum); None otherwise."""
+    pairs, taken = [], set()
+    for i, row in enumerate(cost):
+        j = min(range(len(row)), key=row.__getitem__)
+        if row[j] >= _UNMATCHED:
+            continue
+        if j in taken:
+            return None
+        taken.add(j)
+        pairs.append((i, j))
+    return pairs
 
 
 def _fit_state(fit: BallisticFit, t: float

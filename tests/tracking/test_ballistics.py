@@ -71,8 +71,12 @@ def test_ballistic_run_stops_at_the_release():
     x = np.tile([1.3, 0.7, 1.0], (20, 1))
     fly = t >= 0.105  # released between two frames
     x[fly] += np.outer(t[fly] - 0.105, V0) + 0.5 * np.outer((t[fly] - 0.105) ** 2, [0, 0, -G])
-    assert ballistic_run(t, x, SIGMA) == int(fly.sum())
+    run = ballistic_run(t, x, SIGMA)
+    assert run.n == int(fly.sum())
+    np.testing.assert_allclose(run.velocity, V0 + np.array([0, 0, -G]) * (t[-1] - 0.105),
+                               atol=1e-9)
+    np.testing.assert_allclose(run.position, x[-1], atol=1e-12)
     # over 40 ms a ball at rest fits a free flight within the noise: the tracker's speed test,
     # not this one, tells them apart
-    assert ballistic_run(t[:5], x[:5], SIGMA) == 5
-    assert ballistic_run(t[:2], x[:2], SIGMA) == 0
+    assert ballistic_run(t[:5], x[:5], SIGMA).n == 5
+    assert ballistic_run(t[:2], x[:2], SIGMA).n == 0

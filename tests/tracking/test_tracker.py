@@ -213,3 +213,25 @@ def test_rejected_frame_keeps_the_last_balls():
         tr.step(0.01 * i, np.array([[1.3, 0.7, 1.0]]))
     last = tr.step(0.04, np.array([[0.0, 0.0, 0.0]]))
     assert not last.accepted and len(last.balls) == 1 and math.isclose(last.t, 0.04)
+
+
+def test_a_ball_landing_in_a_hand_that_holds_another_keeps_both_identities(rng):
+    """Ball 1 rests in the partner's hand; ball 2 falls into the same hand 7 cm beside it."""
+    t = np.arange(0.0, 1.2, 0.01)
+    held = np.tile([1.3, 0.7, 1.0], (t.size, 1))
+    spot = np.array([1.3, 0.77, 1.0])
+    start = np.array([0.55, 0.1, 1.1])
+    v0 = (spot - start - 0.5 * np.array([0.0, 0.0, -9.81]) * 0.8**2) / 0.8
+    landing, _ = integrate_flight(start, v0, 0.0, np.minimum(t, 0.8))
+    landing[t >= 0.8] = spot  # caught: it stops dead beside the other ball
+
+    class Scene:
+        times, balls, funnel = t, np.stack([held, landing]), None
+
+    for seed in range(5):
+        r = np.random.default_rng(seed)
+        tracker, outputs, _owners, swaps = run(Scene, frames(Scene, r, CFG.mocap.noise_std,
+                                                             dropout=0.05))
+        assert swaps == [] and tracker.stats.tracks_confirmed == 2
+        final = {b.id: b.phase for b in outputs[-1].balls}
+        assert set(final.values()) == {Phase.HELD_BY_HUMAN}

@@ -5,7 +5,8 @@ workspace) observed with the paper's noise at 100 and 125 Hz; each throw runs th
 tracker (held, released, flying; no robot), and the predicted catch-plane crossing is compared
 with the true one when the ball is 0.1, 0.2, 0.3 and 0.5 s from touchdown. Throws are drawn with
 and without quadratic air drag (k from the ball settings); the tracker models drag with the same
-k. Cost: the wall time of Tracker.step over a 3- and a 5-ball cascade at 100 Hz.
+k. Cost: the wall time of Tracker.step over a 3- and a 5-ball cascade at 100 Hz with drag on
+(the median of five passes, as the machine's speed drifts between passes).
 """
 
 from __future__ import annotations
@@ -102,7 +103,10 @@ def run() -> dict[str, float]:
                 out[f"td_err_p50_mm_{suffix}"] = float(np.percentile(e, 50))
                 out[f"td_err_p90_mm_{suffix}"] = float(np.percentile(e, 90))
     for n in (3, 5):
-        c = _update_cost(n)
+        # five passes; this shared VM has slow phases: report the median pass
+        passes = [_update_cost(n) for _ in range(5)]
+        order = np.argsort([np.median(c) for c in passes])
+        c = passes[order[2]]
         out[f"update_us_p50_{n}balls"] = float(np.median(c))
         out[f"update_us_p90_{n}balls"] = float(np.percentile(c, 90))
     out["throws"] = float(THROWS)
