@@ -171,7 +171,7 @@ def crossing(t0: float, p0: list[float], v0: list[float], cx: list[float], cy: l
     dv: list[float] = [0.0, 0.0, 0.0]
     tau = 0.0
     target = plane_z if shift is None else plane_z - shift
-    for _ in range(1 if drag is None or shift is not None else 3):
+    for _ in range(1 if drag is None else (2 if shift is not None else 3)):
         disc = v0[2] * v0[2] + 2.0 * G * (p0[2] - target)
         if disc < 0.0:
             return None
