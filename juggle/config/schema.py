@@ -272,10 +272,59 @@ class MocapConfig:
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Online trajectory planning."""
+    """Catch-and-throw trajectory optimisation (sequential QP over a multiple-shooting grid)."""
 
     rate_hz: float = setting(20.0, "Maximum replanning rate during the vacant phase [Hz] "
                              "(paper: up to about 20 Hz).", gt=0)
+    n_approach: int = setting(12, "Intervals from the start to the catch.", ge=2, le=60)
+    n_carry: int = setting(8, "Intervals from the catch to the release.", ge=2, le=60)
+    n_recovery: int = setting(10, "Intervals from the release to rest.", ge=3, le=60)
+    n_cone: int = setting(3, "Of these, intervals in the clean-release window.", ge=1, le=10)
+    carry_time: float = setting(0.4, "Catch to release [s] (the public code: 0.4 s).",
+                                gt=0.05, le=2.0)
+    recovery_time: float = setting(0.6, "Release to rest at robot.rest_q [s].", gt=0.1, le=3.0)
+    cone_time: float = setting(
+        0.06, "Clean-release window epsilon [s]: the ball must stay in the funnel's cone this "
+        "long after release.", gt=0, le=0.3,
+    )
+    cone_half_angle: float = setting(
+        27.0, "Half opening angle of the release cone [deg] (the funnel: 27).", gt=0, lt=90
+    )
+    carry_acceleration: float = setting(
+        3.0, "a_min: least acceleration along the funnel axis that keeps the ball seated "
+        "during the carry [m/s^2] (relative to free fall).", ge=0,
+    )
+    jerk_weight: float = setting(
+        0.002, "lambda: weight of |jerk|^2 against |acceleration|^2 in the cost [s^2].", ge=0
+    )
+    min_lead: float = setting(
+        0.15, "A catch closer than this in time is not planned [s] (too late to reach).", gt=0
+    )
+    max_lead: float = setting(
+        1.2, "A catch further ahead than this waits for a better prediction [s].", gt=0
+    )
+    latency: float = setting(
+        0.01, "Replanning starts from the state the arm will have this much later [s]: when "
+        "the new plan takes effect.", ge=0,
+    )
+    tolerance: float = setting(
+        1e-6, "Converged when every constraint holds to this (m, m/s, m/s^2, rad, N m) and "
+        "the step is this small (scaled).", gt=0,
+    )
+    max_iterations: int = setting(40, "SQP iteration cap of a cold solve.", ge=1)
+    max_iterations_warm: int = setting(8, "SQP iteration cap of a warm-started replan.", ge=1)
+
+    def validate(self, prefix: str) -> None:
+        if self.n_cone >= self.n_recovery:
+            raise ConfigError(f"{_join(prefix, 'n_cone')} = {self.n_cone}: must be below "
+                              f"{_join(prefix, 'n_recovery')} = {self.n_recovery}")
+        if self.cone_time >= self.recovery_time:
+            raise ConfigError(f"{_join(prefix, 'cone_time')} = {self.cone_time:g}: must be "
+                              f"below {_join(prefix, 'recovery_time')} = "
+                              f"{self.recovery_time:g}")
+        if self.min_lead >= self.max_lead:
+            raise ConfigError(f"{_join(prefix, 'min_lead')} = {self.min_lead:g}: must be below "
+                              f"{_join(prefix, 'max_lead')} = {self.max_lead:g}")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,82 @@
+"""The catch-and-throw planning problem (paper III-B, eqs. 1-5) as a value.
+
+One joint trajectory of the 4-DoF arm from the current joint state, through the catch at the
+predicted touchdown, the carry and the release, then follow-through and recovery to rest,
+minimising ``int |qdd|^2 + lambda |qddd|^2 dt`` subject to:
+
+- catch at t_TD: ``x = b_TD``, ``xd = 0``, ``xdd = 0`` (x: the funnel frame origin);
+- carry, t in [t_TD, t_TO): ``(xdd - g) . e_h >= a_min`` (the ball stays seated);
+- release at t_TO: ``xdd = g`` and ``x + xd T + g T^2 / 2 = b*`` (the ballistic target);
+- clean release: for t in (t_TO, t_TO + epsilon] the ball's path stays within the cone of
+  half-angle alpha around e_h from the funnel origin;
+- joint position, velocity, acceleration and jerk limits; torque limits (inverse dynamics) over
+  the carry, the release and the release window;
+- recovery: at the end the arm rests at the rest configuration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from juggle.config.schema import Config
+from juggle.model.limits import JointLimits
+from juggle.planning.grid import GridShape
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Everything about planning that does not change from one ball to the next."""
+
+    shape: GridShape
+    carry_time: float
+    recovery_time: float
+    cone_time: float
+    cos_cone: float
+    a_min: float
+    jerk_weight: float
+    flight_time: float
+    target: np.ndarray
+    rest_q: np.ndarray
+    limits: JointLimits
+    tolerance: float
+    max_iterations: int
+    max_iterations_warm: int
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> PlannerSettings:
+        p = cfg.planner
+        return cls(
+            shape=GridShape(p.n_approach, p.n_carry, p.n_recovery, p.n_cone),
+            carry_time=p.carry_time, recovery_time=p.recovery_time, cone_time=p.cone_time,
+            cos_cone=float(np.cos(np.deg2rad(p.cone_half_angle))), a_min=p.carry_acceleration,
+            jerk_weight=p.jerk_weight, flight_time=cfg.throw.flight_time,
+            target=np.array(cfg.throw.target), rest_q=np.array(cfg.robot.rest_q),
+            limits=JointLimits.from_config(cfg.robot.limits), tolerance=p.tolerance,
+            max_iterations=p.max_iterations, max_iterations_warm=p.max_iterations_warm,
+        )
+
+
+@dataclass(frozen=True)
+class CatchThrowProblem:
+    """One instance: start time and joint state, the catch (time and point), the throw target.
+
+    Attributes:
+        t0: start time [s]. q0, qd0, qdd0: (4,) joint state at t0.
+        t_catch: predicted touchdown time [s]. catch: (3,) touchdown point [m].
+        target: (3,) ballistic target of the throw [m] (default: the settings' target).
+    """
+
+    t0: float
+    q0: np.ndarray
+    qd0: np.ndarray
+    qdd0: np.ndarray
+    t_catch: float
+    catch: np.ndarray
+    target: np.ndarray | None = None
+
+    @property
+    def start_state(self) -> np.ndarray:
+        """(12,) q, qd, qdd at t0."""
+        return np.concatenate([self.q0, self.qd0, self.qdd0])
