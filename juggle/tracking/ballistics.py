@@ -62,10 +62,19 @@ class DragTable:
         object.__setattr__(self, "_tl", self.tau.tolist())
         object.__setattr__(self, "_dpl", self.dp.tolist())
         object.__setattr__(self, "_dvl", self.dv.tolist())
+        h = np.diff(self.tau)
+        uniform = h.size > 0 and bool(np.allclose(h, h[0], rtol=1e-9, atol=1e-12))
+        object.__setattr__(self, "_inv_step", 1.0 / float(h[0]) if uniform else 0.0)
 
     def _locate(self, tau: float) -> tuple[int, float]:
         g = self._tl  # type: ignore[attr-defined]
-        i = min(max(bisect.bisect_left(g, tau) - 1, 0), len(g) - 2)
+        inv = self._inv_step  # type: ignore[attr-defined]
+        last = len(g) - 2
+        if inv:  # a regular grid: the cell is one division away
+            f = (tau - g[0]) * inv
+            i = min(max(int(f), 0), last)
+            return i, min(max(f - i, 0.0), 1.0)
+        i = min(max(bisect.bisect_left(g, tau) - 1, 0), last)
         return i, min(max((tau - g[i]) / (g[i + 1] - g[i]), 0.0), 1.0)
 
     def dp_list(self, tau: float) -> list[float]:

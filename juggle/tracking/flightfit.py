@@ -161,8 +161,9 @@ class FlightFit:
         need = drag_grid(tau[-1:], float(fit.v0[2]), float(fit.p0[2]), self.plane_z)[-1]
         table = self._table
         if table is None or table.tau[-1] < need - 0.5 * GRID_STEP or table.tau[0] > tau[0]:
-            grid = GRID_STEP * np.arange(int(tau[0] / GRID_STEP), math.ceil(need / GRID_STEP) + 1)
-            grid[0] = min(grid[0], float(tau[0]))
+            # a regular grid from a step at or before the first sample (O(1) lookups)
+            grid = GRID_STEP * np.arange(math.floor(tau[0] / GRID_STEP),
+                                         math.ceil(need / GRID_STEP) + 1)
             dv = np.zeros((grid.size, 3))
             steps = 2
         else:
