@@ -39,7 +39,8 @@ class LimitsConfig:
         wam4.QDD_MAX, "Joint acceleration limits [rad/s^2].", length=4, gt=0
     )
     qddd_max: tuple[float, ...] = setting(
-        (1500.0, 1500.0, 1500.0, 1500.0), "Joint jerk limits [rad/s^3].", length=4, gt=0
+        (5000.0, 5000.0, 5000.0, 5000.0), "Joint jerk limits [rad/s^3] (the public juggling "
+        "code uses 1e5, effectively none).", length=4, gt=0
     )
     tau_max: tuple[float, ...] = setting(
         wam4.TAU_MAX, "Joint torque limits [N m] (the controller's clip).", length=4, gt=0

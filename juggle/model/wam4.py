@@ -109,11 +109,15 @@ Q_MAX = (2.6, 2.0, 2.8, 3.1)
 # limits itself to 25/20/15/15 N m, far too little for throwing; the CAN packing saturates at about
 # 127/171/102/55 N m with IPNM 2700.)
 TAU_MAX = (150.0, 125.0, 40.0, 60.0)
-# Velocity [rad/s] and acceleration [rad/s^2] limits: empirical WAM figures (racket_wam_sim) for
-# J1; the others use the common 10 rad/s. The planner's limits are configuration; these are the
-# defaults that configuration starts from.
-QD_MAX = (3.2, 6.3, 10.0, 10.0)
-QDD_MAX = (30.0, 60.0, 60.0, 70.0)  # joni-388/human-robot-partner-juggling catch server setup
+# Velocity limits [rad/s]: the common 10 rad/s for J3 and J4 and the empirical WAM-7 figure for J2
+# (racket_wam_sim); for J1 that source gives 3.2 rad/s, which makes every catch-and-throw cycle of
+# the default setting infeasible (the swing of the whole arm needs about 5.8 rad/s; IPOPT on the
+# planner's NLP reports infeasibility at 3.2). J1's motor (42:1) allows far more; we use 6 rad/s,
+# above the public juggling code's 4.5 (which it leaves switched off). All are configuration.
+QD_MAX = (6.0, 6.3, 10.0, 10.0)
+# Acceleration limits [rad/s^2]: joni-388/human-robot-partner-juggling catch server setup,
+# ddq_max (30, 60, 60, 70) times its ddq_factor 3.0.
+QDD_MAX = (90.0, 180.0, 180.0, 210.0)
 
 # --- Our mounting (the paper: "mounted in an orientation that results in anthropomorphic arm
 # kinematics"; the public code holds J2 and optimises J1, J3, J4, i.e. J1 is the shoulder's

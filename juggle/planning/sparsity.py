@@ -45,7 +45,7 @@ class Pattern:
         self.n_rows += count
         return first
 
-    def block(self, row0: int, n_rows: int, cols: np.ndarray) -> Block:
+    def block(self, row0: int, n_rows: int, cols: np.ndarray | list[int]) -> Block:
         """A dense block over rows row0 .. row0 + n_rows - 1 and the given columns."""
         cols = np.asarray(cols, dtype=np.int64)
         r = np.repeat(np.arange(row0, row0 + n_rows), cols.size)

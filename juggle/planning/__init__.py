@@ -1,0 +1,1 @@
+"""Catch-and-throw trajectory optimisation: multiple shooting, sequential QP with OSQP."""

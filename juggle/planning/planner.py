@@ -1,0 +1,198 @@
+"""The planner: problem in, checked plan out.
+
+:meth:`Planner.plan` transcribes a :class:`CatchThrowProblem` onto its time grid, builds an
+initial guess (cold: joint-space quintics through an inverse-kinematics catch pose and a release
+velocity that reaches the target; warm: the previous plan resampled on the re-timed grid), runs
+the SQP and checks the result densely. A plan comes back as a :class:`Plan` whose ``status`` says
+``converged``, ``iteration_cap`` (with the remaining violation) or ``failed``; only a plan that
+passed the dense limit check has a ``trajectory`` (a failed one never reaches the controller).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from juggle.model.chain import ChainKinematics
+from juggle.model.dynamics import Dynamics
+from juggle.model.kinematics import Kinematics
+from juggle.model.robot import RobotModel
+from juggle.planning.grid import TimeGrid, make_grid
+from juggle.planning.problem import CatchThrowProblem, PlannerSettings
+from juggle.planning.sqp import CONVERGED, FAILED, ITERATION_CAP, SolveStats, SQPSolver
+from juggle.planning.trajectory import NJ, NS, JointTrajectory
+from juggle.planning.transcription import Transcription
+from juggle.planning.verify import Verification, verify
+from juggle.tracking.ballistics import GRAVITY
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planner result.
+
+    Attributes:
+        status: ``converged``, ``iteration_cap`` or ``failed``. trajectory: the plan for the
+        controller, or None when it failed (or failed the dense check). grid: knot times.
+        stats: solve statistics. verification: the dense check. release: ball position and
+        velocity at release [m, m/s], (3,) each. problem: what was solved.
+    """
+
+    status: str
+    trajectory: JointTrajectory | None
+    grid: TimeGrid
+    stats: SolveStats
+    verification: Verification | None
+    release: tuple[np.ndarray, np.ndarray] | None
+    problem: CatchThrowProblem
+    variables: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def ok(self) -> bool:
+        """True if the controller may run it."""
+        return self.trajectory is not None
+
+    def ball_path(self, t: np.ndarray) -> np.ndarray:
+        """The thrown ball's predicted position (T, 3) at times ``t`` after the release."""
+        if self.release is None:
+            raise ValueError("no release in a failed plan")
+        x, v = self.release
+        tau = np.asarray(t, dtype=float)[:, None] - self.grid.t_release
+        return x + v * tau + 0.5 * GRAVITY * tau * tau
+
+
+class Planner:
+    """Plans catch-and-throw trajectories for one robot and one set of settings."""
+
+    def __init__(self, robot: RobotModel, settings: PlannerSettings) -> None:
+        self.robot = robot
+        self.settings = settings
+        self.chain = ChainKinematics(robot)
+        self.kin = Kinematics(robot)
+        self.dyn = Dynamics(robot)
+        self.tr = Transcription(settings.shape, settings, self.chain, self.dyn)
+        self.solver = SQPSolver(self.tr)
+
+    def grid_for(self, problem: CatchThrowProblem) -> TimeGrid:
+        s = self.settings
+        return make_grid(s.shape, problem.t0, problem.t_catch, s.carry_time, s.recovery_time,
+                         s.cone_time)
+
+    def plan(self, problem: CatchThrowProblem, warm: Plan | None = None) -> Plan:
+        """Solve ``problem``; ``warm``: a previous plan to start from (a replan)."""
+        start = time.perf_counter()
+        try:
+            grid = self.grid_for(problem)
+        except ValueError as exc:
+            return self._failed(problem, None, str(exc), start)
+        if warm is not None and warm.trajectory is not None:
+            states, jerks = warm.trajectory.shifted_to(grid.knots)
+            states[0] = problem.start_state
+            z0 = self.tr.join(states, jerks)
+            cap, is_warm = self.settings.max_iterations_warm, True
+        else:
+            z0 = self.initial_guess(problem, grid)
+            cap, is_warm = self.settings.max_iterations, False
+        z, stats = self.solver.solve(problem, grid, z0, cap, warm=is_warm)
+        if stats.status == FAILED or not np.all(np.isfinite(z)):
+            return self._failed(problem, grid, stats.message or "no finite solution", start,
+                                stats)
+        states, jerks = self.tr.split(z)
+        traj: JointTrajectory | None = JointTrajectory(
+            grid.knots.copy(), states.copy(), jerks.copy(), grid.t_catch, grid.t_release)
+        assert traj is not None
+        check = verify(traj, problem, self.settings, self.kin, self.dyn)
+        rel = self.kin.state(*np.split(states[self.settings.shape.k_release], 3))
+        release = (rel.x, rel.xd)
+        status = stats.status
+        if not check.ok:
+            status = FAILED
+            stats = _with(stats, status=FAILED, message=f"dense check: {check.worst()}")
+            traj = None
+        stats = _with(stats, total_time=time.perf_counter() - start)
+        return Plan(status, traj, grid, stats, check, release, problem, z)
+
+    def _failed(self, problem: CatchThrowProblem, grid: TimeGrid | None, message: str,
+                start: float, stats: SolveStats | None = None) -> Plan:
+        s = stats or SolveStats(FAILED, 0, 0.0, 0.0, np.inf, np.nan, 0, message)
+        s = _with(s, status=FAILED, message=message, total_time=time.perf_counter() - start)
+        g = grid if grid is not None else TimeGrid(self.settings.shape, np.zeros(1), np.zeros(0))
+        return Plan(FAILED, None, g, s, None, None, problem)
+
+    # ------------------------------------------------------------------ cold start
+    def catch_pose(self, point: np.ndarray, q_guess: np.ndarray) -> np.ndarray:
+        """Joint angles [rad] that put the funnel origin at ``point`` with the axis upright."""
+        lim = self.settings.limits
+        kin = self.kin
+
+        def residual(q: np.ndarray) -> np.ndarray:
+            pose = kin.pose(q)
+            tilt = pose.axis - np.array([0.0, 0.0, 1.0])
+            return np.concatenate([10.0 * (pose.position - point), tilt,
+                                   0.05 * (q - self.settings.rest_q)])
+
+        x0 = np.clip(q_guess, lim.q_min + 1e-3, lim.q_max - 1e-3)
+        res = least_squares(residual, x0, bounds=(lim.q_min, lim.q_max), xtol=1e-10,
+                            ftol=1e-10, max_nfev=200)
+        return res.x
+
+    def initial_guess(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
+        """Quintic joint paths: start -> catch pose at rest -> release with a throwing speed ->
+        rest configuration at rest."""
+        s = self.settings
+        q_catch = self.catch_pose(problem.catch, s.rest_q)
+        q_release = self.catch_pose(problem.catch + np.array([0.0, 0.0, 0.1]), q_catch)
+        _, _, jac = self.kin.fk_jacobian(q_release)
+        x_rel = self.kin.pose(q_release).position
+        target = s.target if problem.target is None else problem.target
+        big_t = s.flight_time
+        v_rel = (target - x_rel - 0.5 * GRAVITY * big_t**2) / big_t
+        pinv = np.linalg.pinv(jac[:3])
+        qd_rel = np.clip(pinv @ v_rel, -0.9 * s.limits.qd_max, 0.9 * s.limits.qd_max)
+        # release acceleration: x'' = J q'' + J' q' = g
+        bias = self.kin.state(q_release, qd_rel, np.zeros(NJ)).xdd
+        qdd_rel = np.clip(pinv @ (GRAVITY - bias), -0.9 * s.limits.qdd_max,
+                          0.9 * s.limits.qdd_max)
+        zero = np.zeros(NJ)
+        way = [
+            (grid.knots[0], problem.q0, problem.qd0, problem.qdd0),
+            (grid.t_catch, q_catch, zero, zero),
+            (grid.t_release, q_release, qd_rel, qdd_rel),
+            (grid.t_end, s.rest_q, zero, zero),
+        ]
+        states = np.empty((len(grid.knots), NS))
+        for a, b in itertools.pairwise(way):
+            m = (grid.knots >= a[0]) & (grid.knots <= b[0])
+            states[m] = _quintic(a, b, grid.knots[m])
+        jerks = np.diff(states[:, 2 * NJ:], axis=0) / grid.h[:, None]
+        return self.tr.join(states, jerks)
+
+
+def _quintic(a: tuple, b: tuple, t: np.ndarray) -> np.ndarray:
+    """States (T, 12) of the quintic per joint from (t, q, qd, qdd) at ``a`` to that at ``b``."""
+    t0, q0, v0, a0 = a
+    t1, q1, v1, a1 = b
+    big_t = t1 - t0
+    tau = ((t - t0) / big_t)[:, None]
+    # coefficients in normalised time s in [0, 1]
+    v0n, v1n, a0n, a1n = v0 * big_t, v1 * big_t, a0 * big_t**2, a1 * big_t**2
+    c0, c1, c2 = q0, v0n, 0.5 * a0n
+    c3 = 10 * (q1 - q0) - 6 * v0n - 4 * v1n - 1.5 * a0n + 0.5 * a1n
+    c4 = -15 * (q1 - q0) + 8 * v0n + 7 * v1n + 1.5 * a0n - a1n
+    c5 = 6 * (q1 - q0) - 3 * v0n - 3 * v1n - 0.5 * a0n + 0.5 * a1n
+    q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+    dq = (c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))) / big_t
+    ddq = (2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))) / big_t**2
+    return np.hstack([q, dq, ddq])
+
+
+def _with(stats: SolveStats, **changes: object) -> SolveStats:
+    from dataclasses import replace
+
+    return replace(stats, **changes)  # type: ignore[arg-type]
+
+
+__all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "Plan", "Planner"]

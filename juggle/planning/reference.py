@@ -1,0 +1,200 @@
+"""An independent reference: the same NLP (same grid, same constraints) in CasADi, solved by IPOPT.
+
+Test and benchmark use only (``pip install -e '.[test]'`` brings casadi). The ``pin`` wheel has
+no ``pinocchio.casadi``, so the kinematics and the recursive Newton-Euler dynamics are written
+here in CasADi from the same model parameters (the joint placements, axes, funnel placement,
+link inertias, armature and damping that Pinocchio read from the MJCF file); tests hold them to
+Pinocchio.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from juggle.model.robot import RobotModel
+from juggle.planning.grid import TimeGrid
+from juggle.planning.problem import CatchThrowProblem, PlannerSettings
+from juggle.planning.trajectory import NJ, NS
+from juggle.tracking.ballistics import GRAVITY
+
+
+def _ca():
+    try:
+        import casadi
+    except ImportError as exc:  # pragma: no cover - the test extra installs it
+        raise ImportError("the reference solver needs casadi: pip install -e '.[test]'") from exc
+    return casadi
+
+
+def _rot_z(ca, q):
+    c, s = ca.cos(q), ca.sin(q)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+class CasadiModel:
+    """Funnel kinematics and inverse dynamics of a :class:`RobotModel` as CasADi functions."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        ca = _ca()
+        m = robot.pin_model
+        for i in range(1, NJ + 1):
+            if m.joints[i].shortname() != "JointModelRZ":  # type: ignore[attr-defined]
+                raise ValueError("the CasADi model assumes revolute joints about z")
+        place = [m.jointPlacements[i] for i in range(1, NJ + 1)]  # type: ignore[attr-defined]
+        self._rot = [np.array(p.rotation) for p in place]
+        self._pos = [np.array(p.translation) for p in place]
+        fr = m.frames[robot.funnel_frame]  # type: ignore[attr-defined]
+        self._f_rot = np.array(fr.placement.rotation)
+        self._f_pos = np.array(fr.placement.translation)
+        inert = [m.inertias[i] for i in range(1, NJ + 1)]  # type: ignore[attr-defined]
+        self._mass = [float(x.mass) for x in inert]
+        self._com = [np.array(x.lever) for x in inert]
+        self._inertia = [np.array(x.inertia) for x in inert]
+        self._armature = np.array(m.armature)  # type: ignore[attr-defined]
+        self._damping = np.array(m.damping)  # type: ignore[attr-defined]
+        q, qd, qdd = ca.SX.sym("q", NJ), ca.SX.sym("qd", NJ), ca.SX.sym("qdd", NJ)
+        x, e = self._pose(ca, q)
+        jac = ca.jacobian(x, q)
+        xd = jac @ qd
+        xdd = jac @ qdd + ca.jacobian(xd, q) @ qd
+        self.motion = ca.Function("motion", [q, qd, qdd], [x, xd, xdd, e])
+        self.inverse = ca.Function("rnea", [q, qd, qdd], [self._rnea(ca, q, qd, qdd)])
+
+    def _pose(self, ca, q):
+        rot, pos = ca.DM.eye(3), ca.DM.zeros(3)
+        for i in range(NJ):
+            pos = pos + rot @ self._pos[i]
+            rot = rot @ self._rot[i] @ _rot_z(ca, q[i])
+        x = pos + rot @ self._f_pos
+        e = rot @ self._f_rot[:, 2]
+        return x, e
+
+    def _rnea(self, ca, q, qd, qdd):
+        """Recursive Newton-Euler in the joint frames (gravity as a base acceleration)."""
+        zax = ca.DM([0.0, 0.0, 1.0])
+        w = ca.DM.zeros(3)
+        wd = ca.DM.zeros(3)
+        a = -ca.DM(GRAVITY)  # the base accelerates upward at g: gravity on every link
+        rots, forces, moments = [], [], []
+        for i in range(NJ):
+            r = self._rot[i] @ _rot_z(ca, q[i])  # frame i in its parent
+            p = ca.DM(self._pos[i])
+            a = r.T @ (a + ca.cross(wd, p) + ca.cross(w, ca.cross(w, p)))
+            w_par = r.T @ w
+            w = w_par + zax * qd[i]
+            wd = r.T @ wd + ca.cross(w_par, zax * qd[i]) + zax * qdd[i]
+            c = ca.DM(self._com[i])
+            ac = a + ca.cross(wd, c) + ca.cross(w, ca.cross(w, c))
+            inertia = ca.DM(self._inertia[i])
+            forces.append(self._mass[i] * ac)
+            moments.append(inertia @ wd + ca.cross(w, inertia @ w))
+            rots.append(r)
+        f, n = ca.DM.zeros(3), ca.DM.zeros(3)
+        tau: list = []
+        for i in reversed(range(NJ)):
+            if i < NJ - 1:
+                r_next, p_next = rots[i + 1], ca.DM(self._pos[i + 1])
+                f_child = r_next @ f
+                n = r_next @ n + ca.cross(p_next, f_child)
+                f = f_child
+            c = ca.DM(self._com[i])
+            f = f + forces[i]
+            n = n + moments[i] + ca.cross(c, forces[i])
+            tau.insert(0, n[2] + self._armature[i] * qdd[i] + self._damping[i] * qd[i])
+        return ca.vertcat(*tau)
+
+
+@dataclass(frozen=True)
+class ReferenceResult:
+    """IPOPT's answer: status text, success flag, variables, cost, wall time [s]."""
+
+    status: str
+    success: bool
+    z: np.ndarray
+    cost: float
+    time: float
+    iterations: int
+
+
+class ReferenceSolver:
+    """The planner's NLP (:mod:`juggle.planning.transcription`) in CasADi, solved by IPOPT."""
+
+    def __init__(self, robot: RobotModel, settings: PlannerSettings) -> None:
+        self.model = CasadiModel(robot)
+        self.settings = settings
+
+    def solve(self, problem: CatchThrowProblem, grid: TimeGrid, z0: np.ndarray,
+              max_iter: int = 500, tol: float = 1e-8) -> ReferenceResult:
+        ca = _ca()
+        st, shape, lim = self.settings, self.settings.shape, self.settings.limits
+        n = shape.n_intervals
+        s = ca.MX.sym("s", NS, n + 1)
+        u = ca.MX.sym("u", NJ, n)
+        g, lbg, ubg = [], [], []
+
+        def add(expr, lo, hi):
+            g.append(expr)
+            lbg.append(np.broadcast_to(lo, (expr.shape[0],)))
+            ubg.append(np.broadcast_to(hi, (expr.shape[0],)))
+
+        add(s[:, 0], problem.start_state, problem.start_state)
+        cost = 0
+        lam = st.jerk_weight
+        for k in range(n):
+            h = float(grid.h[k])
+            q, qd, qdd = s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k]
+            nxt = ca.vertcat(q + h * qd + h * h / 2 * qdd + h**3 / 6 * u[:, k],
+                             qd + h * qdd + h * h / 2 * u[:, k], qdd + h * u[:, k])
+            add(s[:, k + 1] - nxt, 0.0, 0.0)
+            cost += (h * ca.sumsqr(qdd) + h * h * ca.dot(qdd, u[:, k])
+                     + (h**3 / 3 + lam * h) * ca.sumsqr(u[:, k]))
+        rest = np.concatenate([st.rest_q, np.zeros(2 * NJ)])
+        add(s[:, n], rest, rest)
+
+        def motion(k: int):
+            return self.model.motion(s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k])
+
+        x, xd, xdd, _ = motion(shape.k_catch)
+        add(ca.vertcat(x - problem.catch, xd, xdd), 0.0, 0.0)
+        gv = ca.DM(GRAVITY)
+        for k in shape.carry_knots:
+            _, _, xdd_k, e_k = motion(k)
+            add(ca.dot(xdd_k - gv, e_k), st.a_min, np.inf)
+        x_to, xd_to, xdd_to, _ = motion(shape.k_release)
+        big_t = st.flight_time
+        target = st.target if problem.target is None else problem.target
+        add(ca.vertcat(xdd_to - gv, x_to + xd_to * big_t + 0.5 * gv * big_t**2 - target),
+            0.0, 0.0)
+        for k in shape.cone_knots:
+            tau = float(grid.knots[k] - grid.knots[shape.k_release])
+            x_k, _, _, e_k = motion(k)
+            d = x_to + xd_to * tau + 0.5 * gv * tau * tau - x_k
+            add(ca.dot(d, e_k) - st.cos_cone * ca.sqrt(ca.sumsqr(d) + 1e-8), 0.0, np.inf)
+        margin = 0.985
+        for k in range(shape.k_catch, shape.k_release + shape.n_cone + 1):
+            tq = self.model.inverse(s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k])
+            add(tq, -margin * lim.tau_max, margin * lim.tau_max)
+        zvar = ca.vertcat(ca.reshape(s, -1, 1), ca.reshape(u, -1, 1))
+        box_lo = np.concatenate([lim.q_min + 0.005, -margin * lim.qd_max, -lim.qdd_max])
+        box_hi = np.concatenate([lim.q_max - 0.005, margin * lim.qd_max, lim.qdd_max])
+        lbx = np.concatenate([np.tile(box_lo, n + 1), np.tile(-lim.qddd_max, n)])
+        ubx = np.concatenate([np.tile(box_hi, n + 1), np.tile(lim.qddd_max, n)])
+        for k in (0, n):
+            lbx[NS * k:NS * (k + 1)], ubx[NS * k:NS * (k + 1)] = -np.inf, np.inf
+        nlp = {"x": zvar, "f": cost, "g": ca.vertcat(*g)}
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
+                "ipopt.max_iter": max_iter, "ipopt.constr_viol_tol": 1e-9,
+                "ipopt.linear_solver": "mumps"}
+        solver = ca.nlpsol("ref", "ipopt", nlp, opts)
+        # our layout is [s_0..s_N (12 each), u_0..u_{N-1}]; casadi reshapes column-major,
+        # which for a (12, N+1) matrix is exactly knot after knot
+        start = time.perf_counter()
+        res = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        elapsed = time.perf_counter() - start
+        stats = solver.stats()
+        return ReferenceResult(stats["return_status"], bool(stats["success"]),
+                               np.array(res["x"]).ravel(), float(res["f"]), elapsed,
+                               int(stats.get("iter_count", -1)))

@@ -1,0 +1,99 @@
+"""Dense checks of a planned trajectory: every constraint between the knots too.
+
+The optimiser enforces its constraints at the knots; between them the joint cubics can bulge.
+:func:`verify` samples the trajectory every ``step`` seconds (and at every knot) and reports the
+worst excess of each hard limit (joint position, speed, acceleration, jerk, torque) and of each
+task constraint (catch, carry, release, cone, rest). A plan with a hard-limit excess is not
+handed to the controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from juggle.model.dynamics import Dynamics
+from juggle.model.kinematics import Kinematics
+from juggle.planning.problem import CatchThrowProblem, PlannerSettings
+from juggle.planning.trajectory import NJ, JointTrajectory
+from juggle.tracking.ballistics import GRAVITY
+
+HARD = ("position", "speed", "acceleration", "jerk", "torque")
+# Relative slack on the hard limits in the dense check (the knots keep 1.5 % of margin).
+_SLACK = 1e-3
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Worst excess per constraint (<= 0: holds; units of the constraint), over dense samples.
+
+    Hard limits are relative excesses (0.01 = 1 % over the limit); task constraints are in
+    their own units: catch position [m], velocity [m/s], acceleration [m/s^2]; carry [m/s^2]
+    below a_min; release acceleration [m/s^2] and landing miss [m]; cone [rad] beyond alpha;
+    rest [rad or rad/s].
+    """
+
+    excess: dict[str, float]
+    samples: int
+
+    @property
+    def ok(self) -> bool:
+        """No hard limit is exceeded beyond the check's slack."""
+        return all(self.excess[k] <= _SLACK for k in HARD)
+
+    def worst(self) -> str:
+        """The worst hard-limit excess, as text."""
+        k = max(HARD, key=lambda name: self.excess[name])
+        return f"{k} limit exceeded by {100 * self.excess[k]:.2f} %"
+
+
+def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerSettings,
+           kin: Kinematics, dyn: Dynamics, step: float = 0.002) -> Verification:
+    """Check ``traj`` densely against ``problem`` and the limits."""
+    lim = settings.limits
+    t = np.unique(np.concatenate([np.arange(traj.t_start, traj.t_end, step), traj.knots]))
+    # evaluate inside each interval (knot times sample the interval they start)
+    q, qd, qdd, _ = traj.sample_many(t)
+    ex: dict[str, float] = {}
+    ex["position"] = float(np.max(np.maximum(q - lim.q_max, lim.q_min - q)
+                                  / (lim.q_max - lim.q_min)))
+    ex["speed"] = float(np.max(np.abs(qd) / lim.qd_max - 1.0))
+    ex["acceleration"] = float(np.max(np.abs(qdd) / lim.qdd_max - 1.0))
+    ex["jerk"] = float(np.max(np.abs(traj.jerks) / lim.qddd_max - 1.0))
+    t_to, t_td = traj.t_release, traj.t_catch
+    window = (t >= t_td) & (t <= t_to + settings.cone_time + 1e-9)
+    taus = np.array([dyn.inverse(q[i], qd[i], qdd[i]) for i in np.flatnonzero(window)])
+    ex["torque"] = float(np.max(np.abs(taus) / lim.tau_max - 1.0)) if taus.size else -1.0
+    # task constraints
+    at = {name: kin.state(*traj.sample(tt)) for name, tt in (("td", t_td), ("to", t_to))}
+    catch = at["td"]
+    ex["catch_position"] = float(np.linalg.norm(catch.x - problem.catch))
+    ex["catch_velocity"] = float(np.linalg.norm(catch.xd))
+    ex["catch_acceleration"] = float(np.linalg.norm(catch.xdd))
+    rel = at["to"]
+    ex["release_acceleration"] = float(np.linalg.norm(rel.xdd - GRAVITY))
+    target = settings.target if problem.target is None else problem.target
+    big_t = settings.flight_time
+    land = rel.x + rel.xd * big_t + 0.5 * GRAVITY * big_t**2
+    ex["release_target"] = float(np.linalg.norm(land - target))
+    carry = (t >= t_td) & (t < t_to)
+    worst = -np.inf
+    for i in np.flatnonzero(carry):
+        s = kin.state(q[i], qd[i], qdd[i])
+        worst = max(worst, settings.a_min - float((s.xdd - GRAVITY) @ s.axis))
+    ex["carry"] = float(worst)
+    cone = (t > t_to + 1e-6) & (t <= t_to + settings.cone_time + 1e-9)
+    alpha = np.arccos(settings.cos_cone)
+    worst = -np.inf
+    for i in np.flatnonzero(cone):
+        tau = t[i] - t_to
+        ball = rel.x + rel.xd * tau + 0.5 * GRAVITY * tau * tau
+        s = kin.state(q[i], qd[i], qdd[i])
+        d = ball - s.x
+        angle = float(np.arccos(np.clip(d @ s.axis / max(np.linalg.norm(d), 1e-12), -1, 1)))
+        worst = max(worst, angle - alpha)
+    ex["cone"] = float(worst)
+    end = traj.states[-1]
+    ex["rest"] = float(max(np.abs(end[:NJ] - settings.rest_q).max(), np.abs(end[NJ:]).max()))
+    return Verification(ex, int(t.size))
