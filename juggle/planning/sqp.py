@@ -13,10 +13,11 @@ The elastic slacks keep every QP feasible even where the linearisation is not (f
 solution); a proximal term ``prox |dz|^2 / 2`` (scaled) acts as the trust region. Steps are
 accepted on the l1 merit ``f + mu * sum(violation)`` by the ratio of actual to predicted
 reduction, and the proximal weight grows or shrinks with that ratio. Nonlinear rows are scaled
-to O(1) by their typical magnitudes, and the variables by the typical magnitude of each derivative order (``D``): unscaled,
-OSQP calls this kind of QP infeasible (``shared/reference/runtime-notes.md``). The OSQP workspace
-is set up once per grid shape; later iterations and replans only update values (``Px`` when the
-grid is re-timed, ``Ax``, ``q``, ``l``, ``u``) and warm start.
+to O(1) by their typical magnitudes, and the variables by powers of their knot interval
+(q, h qd, h^2 qdd, h^3 u: ``D``): unscaled, OSQP calls this kind of QP infeasible
+(``shared/reference/runtime-notes.md``). The OSQP workspace is set up once per grid shape;
+later iterations and replans only update values (``Px`` when the grid is re-timed, ``Ax``,
+``q``, ``l``, ``u``) and warm start.
 
 Stops when every constraint holds within the tolerance (physical units) and the step is small
 (``converged``), at the iteration cap (``iteration_cap``, with the remaining violation), or when
