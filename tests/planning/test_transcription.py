@@ -53,7 +53,6 @@ def test_cost_matrix_equals_the_cost_function(planner, rng):
 
 
 def test_casadi_reference_model_equals_pinocchio(robot, rng):
-    pytest.importorskip("casadi")
     from juggle.planning.reference import CasadiModel
 
     cm, kin, dyn = CasadiModel(robot), Kinematics(robot), Dynamics(robot)
