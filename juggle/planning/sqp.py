@@ -115,26 +115,17 @@ class SQPSolver:
         self._aug_data = fixed.copy()
         self.A_aug = sp.csc_matrix((fixed, aug.indices, aug.indptr), shape=aug.shape)
         self.n_aug, self.m_aug, self.k = n + 2 * k, m + 2 * k, k
-        # P with a proximal diagonal on every variable: the l1 (slack) and free (q, qd) parts
-        # would leave ADMM crawling; a small curvature keeps OSQP fast and steps short
+        # P of the QP: the cost and a proximal diagonal on every variable (the l1 slack and the
+        # curvature-free q, qd parts would leave ADMM crawling).
         p = tr.P
         n_aug = n + 2 * k
-        indptr = np.concatenate([p.indptr, np.full(2 * k, p.indptr[-1])])
-        pid = sp.csc_matrix((np.arange(1, p.nnz + 1, dtype=float), p.indices, indptr),
-                            shape=(n_aug, n_aug))
-        diag = sp.identity(n_aug, format="csc") * 1e-300
-        paug = (pid + diag).tocsc()
-        paug.sort_indices()
-        dat = paug.data
-        is_p = dat >= 1.0
-        self._p_pos = np.empty(p.nnz, dtype=np.int64)
-        self._p_pos[dat[is_p].astype(np.int64) - 1] = np.flatnonzero(is_p)
-        rows = paug.indices
-        cols_aug = np.repeat(np.arange(n_aug), np.diff(paug.indptr))
-        self._p_diag_pos = np.flatnonzero(rows == cols_aug)
-        self._p_data = np.zeros(paug.nnz)
-        self.P_aug = sp.csc_matrix((self._p_data.copy(), paug.indices, paug.indptr),
-                                   shape=(n_aug, n_aug))
+        p_rows = p.indices
+        p_cols = np.repeat(np.arange(n), np.diff(p.indptr))
+        diag = np.arange(n_aug)
+        structure, (self._p_pos, self._p_diag_pos) = _union(
+            n_aug, [(p_rows, p_cols), (diag, diag)])
+        self._p_data = np.zeros(structure.nnz)
+        self.P_aug = structure
         cols = np.repeat(np.arange(n), np.diff(p.indptr))
         self._p_scale = self.d[p.indices] * self.d[cols]
         self._a_col_scale = self.d[np.repeat(np.arange(n), np.diff(a.indptr))]
@@ -178,6 +169,7 @@ class SQPSolver:
             # OSQP meets bounds to its tolerance: clip the step onto the joint limits exactly
             z_new = np.clip(z + dz, self._box_lo, self._box_hi)
             dz = z_new - z
+            lin_step = self._jac_dot(dz)  # J(z) dz, for a second-order correction
             c_new = tr.evaluate(z_new, grid, problem)
             v_old = float(self._scaled_violation(c, lo, hi).sum())
             v_new = float(self._scaled_violation(c_new, lo, hi).sum())
@@ -205,15 +197,34 @@ class SQPSolver:
                     prox = prox * 4.0
             else:
                 c = tr.evaluate(z, grid, problem)  # restore the Jacobians of the kept point
-                prox = prox * 10.0
-            if viol <= tol and step <= 1e-4:
+                accepted = False
+                if v_new > 0.5 * v_old or rho < 0.0:
+                    # Second-order correction (against the Maratos effect): solve again with
+                    # the constraint values the rejected step met, less its linear part.
+                    res2 = self._qp(z, c_new - lin_step, grad, px, lo, hi, prox)
+                    qp_iters += int(res2.info.iter)
+                    if res2.info.status_val in (1, 2):
+                        z2 = np.clip(z + res2.x[: tr.n_vars] * self.d, self._box_lo,
+                                     self._box_hi)
+                        c2 = tr.evaluate(z2, grid, problem)
+                        phi2, viol2 = self._merit(z2, c2, p_sym, lo, hi)
+                        if phi2 < phi - 1e-4 * max(pred, 0.0):
+                            z, c, phi, viol = z2, c2, phi2, viol2
+                            self._x, self._y = res2.x, res2.y
+                            accepted = True
+                        else:
+                            c = tr.evaluate(z, grid, problem)
+                if not accepted:
+                    prox = prox * 10.0
+            # converged: feasible and the QP step (with its proximal term) leaves the Lagrangian
+            # gradient at the tolerance: stationarity of the NLP, not just a stalled step
+            kkt = prox * step
+            if viol <= tol and kkt <= 1e-3 and step <= 1e-3:
                 status = CONVERGED
                 break
             if prox >= _PROX_MAX:
                 message = "no acceptable step"
                 break
-        if status != FAILED and viol <= tol:
-            status = CONVERGED
         stats = SolveStats(status, it, qp_time, time.perf_counter() - start, viol,
                            tr.cost(z, grid), qp_iters, message)
         return z, stats
@@ -251,6 +262,12 @@ class SQPSolver:
         p, a, n = tr.P, tr.A, tr.n_vars
         self._p_scale = d[p.indices] * d[np.repeat(np.arange(n), np.diff(p.indptr))]
         self._a_col_scale = d[np.repeat(np.arange(n), np.diff(a.indptr))]
+
+    def _jac_dot(self, dz: np.ndarray) -> np.ndarray:
+        """J(z) dz (physical) with the Jacobian of the last evaluation."""
+        tr = self.tr
+        jac = sp.csc_matrix((tr.jacobian_data(), tr.A.indices, tr.A.indptr), shape=tr.A.shape)
+        return jac @ dz
 
     # ------------------------------------------------------------------ pieces
     def _scaled_violation(self, c: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -295,6 +312,19 @@ class SQPSolver:
         y0 = self._y if self._y is not None else np.zeros(self.m_aug)
         self._solver.warm_start(x=x0, y=y0)
         return self._solver.solve(raise_error=False)
+
+
+def _union(n: int, entries: list[tuple[np.ndarray, np.ndarray]]
+           ) -> tuple[sp.csc_matrix, list[np.ndarray]]:
+    """The (n, n) CSC structure holding every (rows, cols) list, and for each list the
+    positions of its entries in the CSC data array (entries may coincide across lists)."""
+    keys = [c.astype(np.int64) * n + r.astype(np.int64) for r, c in entries]  # column-major
+    allk = np.unique(np.concatenate(keys))
+    rows, cols = allk % n, allk // n
+    m = sp.csc_matrix((np.zeros(allk.size), (rows, cols)), shape=(n, n))
+    m.sort_indices()
+    # CSC data order is column-major sorted: exactly the order of allk
+    return m, [np.searchsorted(allk, k) for k in keys]
 
 
 __all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "SQPSolver", "SolveStats"]

@@ -36,7 +36,7 @@ from juggle.model.dynamics import Dynamics
 from juggle.planning.grid import GridShape, TimeGrid
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from juggle.planning.sparsity import Pattern
-from juggle.planning.trajectory import NJ, NS, interval_cost
+from juggle.planning.trajectory import NJ, NS, interval_cost, transition
 from juggle.tracking.ballistics import GRAVITY
 
 _CONE_EPS = 1e-4  # [m] smoothing of |d| in the cone constraint (d = 0 at the release itself)
@@ -129,9 +129,16 @@ class Transcription:
         r_rel = p.add_rows(6)
         self.b_release = p.block(r_rel, 6, self.s_index(s.k_release))
         r_cone = p.add_rows(s.n_cone)
-        rel = self.s_index(s.k_release)[: 2 * NJ]
-        self.b_cone = [p.block(r_cone + i, 1, np.concatenate([rel, self.s_index(k)[:NJ]]))
-                       for i, k in enumerate(s.cone_knots)]
+        # A cone row compares the ball's path from the release state with the funnel at knot
+        # k, two nearly equal large terms: written over q_k its Jacobian cancels only through
+        # the continuity rows, which leaves the QP badly conditioned. Written over what q_k
+        # depends on, the release state and the jerks in between, the cancellation is done
+        # here instead (same rows on the continuity manifold, which every QP step stays on).
+        rel = self.s_index(s.k_release)
+        self.b_cone = []
+        for i, k in enumerate(s.cone_knots):
+            jerks = [self.u_index(j) for j in range(s.k_release, k)]
+            self.b_cone.append(p.block(r_cone + i, 1, np.concatenate([rel, *jerks])))
         r_tq = p.add_rows(NJ * len(self.torque_knots))
         self.b_torque = [p.block(r_tq + NJ * i, NJ, self.s_index(k))
                          for i, k in enumerate(self.torque_knots)]
@@ -197,6 +204,9 @@ class Transcription:
         vals = np.hstack([np.ones((self.n_intervals, NS)), a_q, a_qd, -one,
                           -h**3 / 6.0 * one, -0.5 * h * h * one, -h * one])
         v[self._cont_start:self._cont_stop] = vals.ravel()
+        # how the cone knots' q depend on the release state and the jerks after it
+        k0 = self.shape.k_release
+        self._cone_maps = [_cone_map(grid, k0, k) for k in self.shape.cone_knots]
 
     def row_scale(self) -> np.ndarray:
         """Typical magnitude of each row (n_rows,): nonlinear rows are divided by it so that all
@@ -316,14 +326,16 @@ class Transcription:
         jr = np.block([[m.xdd_q[i_to], m.xdd_qd[i_to], m.xdd_qdd[i_to]],
                        [m.x_q[i_to] + big_t * m.xd_q[i_to], big_t * m.xd_qd[i_to], z34]])
         v[self.b_release.start:self.b_release.stop] = jr.ravel()
-        # cone rows: over (q_TO, qd_TO, q_k)
+        # cone rows: over (s_TO, u_TO .. u_{k-1}), q_k substituted (see _build_pattern)
         for i, blk in enumerate(self.b_cone):
             tau, j = taus[i], cone_idx[i]
             w = e[i] - st.cos_cone * d[i] / dn[i]  # dc/dd
-            row = np.concatenate([w @ (m.x_q[i_to] + tau * m.xd_q[i_to]),
-                                  w @ (tau * m.xd_qd[i_to]),
-                                  -w @ m.x_q[j] + d[i] @ m.axis_q[j]])
-            v[blk.start:blk.stop] = row
+            g_k = -w @ m.x_q[j] + d[i] @ m.axis_q[j]  # dc/dq_k
+            dq_ds, dq_du = self._cone_maps[i]
+            row_s = g_k @ dq_ds
+            row_s[:NJ] += w @ (m.x_q[i_to] + tau * m.xd_q[i_to])
+            row_s[NJ:2 * NJ] += w @ (tau * m.xd_qd[i_to])
+            v[blk.start:blk.stop] = np.concatenate([row_s, g_k @ dq_du])
 
     def jacobian_data_linear(self) -> np.ndarray:
         """CSC data with the linear blocks only (nonlinear blocks zero): for projections."""
@@ -335,6 +347,18 @@ class Transcription:
         """CSC data of the constraint Jacobian (after :meth:`linear_values` and
         :meth:`evaluate` with jacobians)."""
         return self.pattern.csc_data(self._values)
+
+
+def _cone_map(grid: TimeGrid, k0: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """d q_k / d s_k0 (4, 12) and d q_k / d (u_k0 .. u_{k-1}) (4, 4 (k - k0)) through the exact
+    interval integration."""
+    ds = np.eye(NS)  # d s_j / d s_k0
+    du: list[np.ndarray] = []  # d s_j / d u_i for i < j
+    for j in range(k0, k):
+        a, b = transition(float(grid.h[j]))
+        ds = a @ ds
+        du = [a @ m for m in du] + [b]
+    return ds[:NJ], np.hstack(du)[:NJ]
 
 
 def _transition_pattern() -> list[np.ndarray]:

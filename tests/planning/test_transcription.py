@@ -40,7 +40,27 @@ def test_constraint_jacobian_matches_finite_differences(planner, rng):
         fd[:, i] = (tr.evaluate(z + e, grid, pr, jacobians=False)
                     - tr.evaluate(z - e, grid, pr, jacobians=False)) / (2 * h)
     scale = np.maximum(1.0, np.abs(fd).max(axis=1, keepdims=True))
-    assert np.max(np.abs(fd - jac) / scale) < 1e-6
+    rows = tr.rows
+    other = np.r_[0:rows.cone, rows.torque:rows.total]
+    assert np.max(np.abs(fd - jac)[other] / scale[other]) < 1e-6
+    # The cone rows are written over the release state and the jerks after it (q_k
+    # substituted through the exact integration): they equal the true derivative along every
+    # direction that keeps the continuity rows, which is where every QP step goes.
+    for _ in range(5):
+        du = rng.normal(size=(tr.n_intervals, 4))
+        ds = np.zeros((tr.n_intervals + 1, 12))
+        ds[0] = rng.normal(size=12) * 0.1
+        for k in range(tr.n_intervals):
+            hk = grid.h[k]
+            q, qd, qdd = ds[k, :4], ds[k, 4:8], ds[k, 8:]
+            ds[k + 1] = np.concatenate([q + hk * qd + hk**2 / 2 * qdd + hk**3 / 6 * du[k],
+                                        qd + hk * qdd + hk**2 / 2 * du[k], qdd + hk * du[k]])
+        dz = tr.join(ds, du)
+        dz /= np.abs(dz).max()
+        along = (tr.evaluate(z + h * dz, grid, pr, jacobians=False)
+                 - tr.evaluate(z - h * dz, grid, pr, jacobians=False)) / (2 * h)
+        cone = slice(rows.cone, rows.torque)
+        np.testing.assert_allclose((jac @ dz)[cone], along[cone], rtol=1e-5, atol=1e-6)
 
 
 def test_cost_matrix_equals_the_cost_function(planner, rng):
