@@ -291,6 +291,11 @@ class PlannerConfig:
     cone_half_angle: float = setting(
         27.0, "Half opening angle of the release cone [deg] (the funnel: 27).", gt=0, lt=90
     )
+    cone_facets: int = setting(
+        8, "The release cone is enforced as the pyramid of this many flat faces inscribed in "
+        "it (flat faces have no curvature at the apex; 8 faces keep 25.2 of 27 deg).",
+        ge=3, le=32,
+    )
     carry_acceleration: float = setting(
         3.0, "a_min: least acceleration along the funnel axis that keeps the ball seated "
         "during the carry [m/s^2] (relative to free fall).", ge=0,
@@ -309,8 +314,12 @@ class PlannerConfig:
         "the new plan takes effect.", ge=0,
     )
     tolerance: float = setting(
-        1e-6, "Converged when every constraint holds to this (m, m/s, m/s^2, rad, N m) and "
-        "the step is this small (scaled).", gt=0,
+        1e-6, "Converged when every constraint holds to this (m, m/s, m/s^2, rad, N m) ...",
+        gt=0,
+    )
+    optimality_tolerance: float = setting(
+        1e-6, "... and the last QP step predicts a cost change below this fraction of the "
+        "cost.", gt=0, lt=1,
     )
     max_iterations: int = setting(40, "SQP iteration cap of a cold solve.", ge=1)
     max_iterations_warm: int = setting(8, "SQP iteration cap of a warm-started replan.", ge=1)

@@ -21,6 +21,8 @@ from juggle.model.chain import ChainKinematics
 from juggle.model.dynamics import Dynamics
 from juggle.model.kinematics import Kinematics
 from juggle.model.robot import RobotModel
+from juggle.planning.condensing import JerkMap
+from juggle.planning.constraints import TaskRows
 from juggle.planning.grid import TimeGrid, make_grid
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from juggle.planning.sqp import CONVERGED, FAILED, ITERATION_CAP, SolveStats, SQPSolver
@@ -48,7 +50,7 @@ class Plan:
     verification: Verification | None
     release: tuple[np.ndarray, np.ndarray] | None
     problem: CatchThrowProblem
-    variables: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    multipliers: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
 
     @property
     def ok(self) -> bool:
@@ -73,8 +75,9 @@ class Planner:
         self.chain = ChainKinematics(robot)
         self.kin = Kinematics(robot)
         self.dyn = Dynamics(robot)
-        self.tr = Transcription(settings.shape, settings, self.chain, self.dyn)
-        self.solver = SQPSolver(self.tr)
+        self.rows = TaskRows(settings.shape, settings, self.chain, self.dyn)
+        self.tr = Transcription(settings.shape, settings, self.rows)
+        self.solver = SQPSolver(self.rows, settings)
 
     def grid_for(self, problem: CatchThrowProblem) -> TimeGrid:
         s = self.settings
@@ -88,24 +91,26 @@ class Planner:
             grid = self.grid_for(problem)
         except ValueError as exc:
             return self._failed(problem, None, str(exc), start)
+        lam0 = None
         if warm is not None and warm.trajectory is not None:
-            states, jerks = warm.trajectory.shifted_to(grid.knots)
-            states[0] = problem.start_state
-            z0 = self.tr.join(states, jerks)
+            states, _ = warm.trajectory.shifted_to(grid.knots)
+            u0 = self.fit_jerks(problem, grid, states)
+            lam0 = warm.multipliers if warm.multipliers.size else None
             cap, is_warm = self.settings.max_iterations_warm, True
         else:
-            z0 = self.initial_guess(problem, grid)
+            u0 = self.fit_jerks(problem, grid, self.initial_states(problem, grid))
             cap, is_warm = self.settings.max_iterations, False
-        z, stats = self.solver.solve(problem, grid, z0, cap, warm=is_warm)
-        if stats.status == FAILED or not np.all(np.isfinite(z)):
+        res = self.solver.solve(problem, grid, u0, cap, lam0=lam0, warm=is_warm)
+        stats = res.stats
+        if stats.status == FAILED or not np.all(np.isfinite(res.states)):
             return self._failed(problem, grid, stats.message or "no finite solution", start,
                                 stats)
-        states, jerks = self.tr.split(z)
         traj: JointTrajectory | None = JointTrajectory(
-            grid.knots.copy(), states.copy(), jerks.copy(), grid.t_catch, grid.t_release)
+            grid.knots.copy(), res.states.copy(), res.jerks.copy(), grid.t_catch,
+            grid.t_release)
         assert traj is not None
         check = verify(traj, problem, self.settings, self.kin, self.dyn)
-        rel = self.kin.state(*np.split(states[self.settings.shape.k_release], 3))
+        rel = self.kin.state(*np.split(res.states[self.settings.shape.k_release], 3))
         release = (rel.x, rel.xd)
         status = stats.status
         if not check.ok:
@@ -113,7 +118,7 @@ class Planner:
             stats = _with(stats, status=FAILED, message=f"dense check: {check.worst()}")
             traj = None
         stats = _with(stats, total_time=time.perf_counter() - start)
-        return Plan(status, traj, grid, stats, check, release, problem, z)
+        return Plan(status, traj, grid, stats, check, release, problem, res.lam)
 
     def _failed(self, problem: CatchThrowProblem, grid: TimeGrid | None, message: str,
                 start: float, stats: SolveStats | None = None) -> Plan:
@@ -139,9 +144,9 @@ class Planner:
                             ftol=1e-10, max_nfev=200)
         return res.x
 
-    def initial_guess(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
-        """Quintic joint paths: start -> catch pose at rest -> release with a throwing speed ->
-        rest configuration at rest."""
+    def initial_states(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
+        """Knot states (N + 1, 12) of joint-space quintics: start -> catch pose at rest ->
+        release with a throwing speed -> rest configuration at rest."""
         s = self.settings
         q_catch = self.catch_pose(problem.catch, s.rest_q)
         q_release = self.catch_pose(problem.catch + np.array([0.0, 0.0, 0.1]), q_catch)
@@ -167,8 +172,22 @@ class Planner:
         for a, b in itertools.pairwise(way):
             m = (grid.knots >= a[0]) & (grid.knots <= b[0])
             states[m] = _quintic(a, b, grid.knots[m])
-        jerks = np.diff(states[:, 2 * NJ:], axis=0) / grid.h[:, None]
-        return self.tr.join(states, jerks)
+        return states
+
+    def fit_jerks(self, problem: CatchThrowProblem, grid: TimeGrid,
+                  states: np.ndarray) -> np.ndarray:
+        """Jerks (N, 4) whose exact trajectory from the start state follows the knot states
+        ``states`` (N + 1, 12) best (weighted least squares over q, qd, qdd), clipped to the
+        jerk limits."""
+        jm = JerkMap(grid, self.settings.jerk_weight)
+        h = float(np.mean(grid.h))
+        w = np.array([1.0, h, h * h])  # q [rad], h qd, h^2 qdd: comparable units
+        free = jm.states(problem.start_state, np.zeros((grid.h.size, NJ)))
+        a = (jm.G * w[:, None, None]).reshape(-1, grid.h.size)  # (3 (N + 1), N)
+        rhs = ((states - free).reshape(-1, 3, NJ) * w[None, :, None]).transpose(1, 0, 2)
+        u, *_ = np.linalg.lstsq(a, rhs.reshape(-1, NJ), rcond=None)
+        lim = self.settings.limits.qddd_max
+        return np.clip(u, -lim, lim)
 
 
 def _quintic(a: tuple, b: tuple, t: np.ndarray) -> np.ndarray:

@@ -24,6 +24,12 @@ from juggle.config.schema import Config
 from juggle.model.limits import JointLimits
 from juggle.planning.grid import GridShape
 
+# Margins of the knots inside the limits: the joint cubics between knots may bulge a little
+# beyond their knot values; the dense check (verify.py) holds them to the full limits.
+Q_MARGIN = 0.005  # [rad] inside the position limits
+SPEED_MARGIN = 0.985  # fraction of the speed limit
+TORQUE_MARGIN = 0.985  # fraction of the torque limit
+
 
 @dataclass(frozen=True)
 class PlannerSettings:
@@ -34,6 +40,7 @@ class PlannerSettings:
     recovery_time: float
     cone_time: float
     cos_cone: float
+    cone_facets: int
     a_min: float
     jerk_weight: float
     flight_time: float
@@ -41,8 +48,20 @@ class PlannerSettings:
     rest_q: np.ndarray
     limits: JointLimits
     tolerance: float
+    optimality_tolerance: float
     max_iterations: int
     max_iterations_warm: int
+
+    @property
+    def cone_slope(self) -> float:
+        """tan of the inscribed pyramid's face angle: tan(alpha) cos(pi / facets)."""
+        alpha = float(np.arccos(self.cos_cone))
+        return float(np.tan(alpha) * np.cos(np.pi / self.cone_facets))
+
+    @property
+    def facet_angles(self) -> np.ndarray:
+        """(F,) directions of the pyramid's face normals around the funnel axis [rad]."""
+        return 2.0 * np.pi * np.arange(self.cone_facets) / self.cone_facets
 
     @classmethod
     def from_config(cls, cfg: Config) -> PlannerSettings:
@@ -50,10 +69,12 @@ class PlannerSettings:
         return cls(
             shape=GridShape(p.n_approach, p.n_carry, p.n_recovery, p.n_cone),
             carry_time=p.carry_time, recovery_time=p.recovery_time, cone_time=p.cone_time,
-            cos_cone=float(np.cos(np.deg2rad(p.cone_half_angle))), a_min=p.carry_acceleration,
+            cos_cone=float(np.cos(np.deg2rad(p.cone_half_angle))), cone_facets=p.cone_facets,
+            a_min=p.carry_acceleration,
             jerk_weight=p.jerk_weight, flight_time=cfg.throw.flight_time,
             target=np.array(cfg.throw.target), rest_q=np.array(cfg.robot.rest_q),
             limits=JointLimits.from_config(cfg.robot.limits), tolerance=p.tolerance,
+            optimality_tolerance=p.optimality_tolerance,
             max_iterations=p.max_iterations, max_iterations_warm=p.max_iterations_warm,
         )
 

@@ -16,7 +16,13 @@ import numpy as np
 
 from juggle.model.robot import RobotModel
 from juggle.planning.grid import TimeGrid
-from juggle.planning.problem import CatchThrowProblem, PlannerSettings
+from juggle.planning.problem import (
+    Q_MARGIN,
+    SPEED_MARGIN,
+    TORQUE_MARGIN,
+    CatchThrowProblem,
+    PlannerSettings,
+)
 from juggle.planning.trajectory import NJ, NS
 from juggle.tracking.ballistics import GRAVITY
 
@@ -56,11 +62,13 @@ class CasadiModel:
         self._armature = np.array(m.armature)  # type: ignore[attr-defined]
         self._damping = np.array(m.damping)  # type: ignore[attr-defined]
         q, qd, qdd = ca.SX.sym("q", NJ), ca.SX.sym("qd", NJ), ca.SX.sym("qdd", NJ)
-        x, e = self._pose(ca, q)
+        x, rot = self._pose(ca, q)
+        e = rot[:, 2]
         jac = ca.jacobian(x, q)
         xd = jac @ qd
         xdd = jac @ qdd + ca.jacobian(xd, q) @ qd
         self.motion = ca.Function("motion", [q, qd, qdd], [x, xd, xdd, e])
+        self.frame = ca.Function("frame", [q], [rot])
         self.inverse = ca.Function("rnea", [q, qd, qdd], [self._rnea(ca, q, qd, qdd)])
 
     def _pose(self, ca, q):
@@ -69,8 +77,7 @@ class CasadiModel:
             pos = pos + rot @ self._pos[i]
             rot = rot @ self._rot[i] @ _rot_z(ca, q[i])
         x = pos + rot @ self._f_pos
-        e = rot @ self._f_rot[:, 2]
-        return x, e
+        return x, rot @ self._f_rot
 
     def _rnea(self, ca, q, qd, qdd):
         """Recursive Newton-Euler in the joint frames (gravity as a base acceleration)."""
@@ -120,19 +127,24 @@ class ReferenceResult:
 
 
 class ReferenceSolver:
-    """The planner's NLP (:mod:`juggle.planning.transcription`) in CasADi, solved by IPOPT."""
+    """The planner's NLP (:mod:`juggle.planning.transcription`) in CasADi, solved by IPOPT.
 
-    def __init__(self, robot: RobotModel, settings: PlannerSettings) -> None:
+    The NLP is built once, with the problem data as parameters (start state, catch point,
+    throw target, interval lengths), and expanded to CasADi's scalar graph (``expand``): a
+    fair, fast IPOPT, like the compiled planners it stands for.
+    """
+
+    def __init__(self, robot: RobotModel, settings: PlannerSettings, expand: bool = True,
+                 max_iter: int = 500, tol: float = 1e-8) -> None:
         self.model = CasadiModel(robot)
         self.settings = settings
-
-    def solve(self, problem: CatchThrowProblem, grid: TimeGrid, z0: np.ndarray,
-              max_iter: int = 500, tol: float = 1e-8) -> ReferenceResult:
         ca = _ca()
-        st, shape, lim = self.settings, self.settings.shape, self.settings.limits
+        st, shape, lim = settings, settings.shape, settings.limits
         n = shape.n_intervals
         s = ca.MX.sym("s", NS, n + 1)
         u = ca.MX.sym("u", NJ, n)
+        p_s0, p_catch, p_target = ca.MX.sym("s0", NS), ca.MX.sym("catch", 3), ca.MX.sym("b", 3)
+        p_h = ca.MX.sym("h", n)
         g, lbg, ubg = [], [], []
 
         def add(expr, lo, hi):
@@ -140,11 +152,11 @@ class ReferenceSolver:
             lbg.append(np.broadcast_to(lo, (expr.shape[0],)))
             ubg.append(np.broadcast_to(hi, (expr.shape[0],)))
 
-        add(s[:, 0], problem.start_state, problem.start_state)
+        add(s[:, 0] - p_s0, 0.0, 0.0)
         cost = 0
         lam = st.jerk_weight
         for k in range(n):
-            h = float(grid.h[k])
+            h = p_h[k]
             q, qd, qdd = s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k]
             nxt = ca.vertcat(q + h * qd + h * h / 2 * qdd + h**3 / 6 * u[:, k],
                              qd + h * qdd + h * h / 2 * u[:, k], qdd + h * u[:, k])
@@ -158,43 +170,65 @@ class ReferenceSolver:
             return self.model.motion(s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k])
 
         x, xd, xdd, _ = motion(shape.k_catch)
-        add(ca.vertcat(x - problem.catch, xd, xdd), 0.0, 0.0)
+        add(ca.vertcat(x - p_catch, xd, xdd), 0.0, 0.0)
         gv = ca.DM(GRAVITY)
         for k in shape.carry_knots:
             _, _, xdd_k, e_k = motion(k)
             add(ca.dot(xdd_k - gv, e_k), st.a_min, np.inf)
         x_to, xd_to, xdd_to, _ = motion(shape.k_release)
         big_t = st.flight_time
-        target = st.target if problem.target is None else problem.target
-        add(ca.vertcat(xdd_to - gv, x_to + xd_to * big_t + 0.5 * gv * big_t**2 - target),
+        add(ca.vertcat(xdd_to - gv, x_to + xd_to * big_t + 0.5 * gv * big_t**2 - p_target),
             0.0, 0.0)
+        kappa, theta = st.cone_slope, st.facet_angles
         for k in shape.cone_knots:
-            tau = float(grid.knots[k] - grid.knots[shape.k_release])
-            x_k, _, _, e_k = motion(k)
+            tau = ca.sum1(p_h[shape.k_release:k])
+            x_k, _, _, _ = motion(k)
+            rot = self.model.frame(s[:NJ, k])
             d = x_to + xd_to * tau + 0.5 * gv * tau * tau - x_k
-            add(ca.dot(d, e_k) - st.cos_cone * ca.sqrt(ca.sumsqr(d) + 1e-8), 0.0, np.inf)
-        margin = 0.985
+            for th in theta:
+                face = kappa * rot[:, 2] - np.cos(th) * rot[:, 0] - np.sin(th) * rot[:, 1]
+                add(ca.dot(face, d), 0.0, np.inf)
         for k in range(shape.k_catch, shape.k_release + shape.n_cone + 1):
             tq = self.model.inverse(s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k])
-            add(tq, -margin * lim.tau_max, margin * lim.tau_max)
-        zvar = ca.vertcat(ca.reshape(s, -1, 1), ca.reshape(u, -1, 1))
-        box_lo = np.concatenate([lim.q_min + 0.005, -margin * lim.qd_max, -lim.qdd_max])
-        box_hi = np.concatenate([lim.q_max - 0.005, margin * lim.qd_max, lim.qdd_max])
-        lbx = np.concatenate([np.tile(box_lo, n + 1), np.tile(-lim.qddd_max, n)])
-        ubx = np.concatenate([np.tile(box_hi, n + 1), np.tile(lim.qddd_max, n)])
-        for k in (0, n):
-            lbx[NS * k:NS * (k + 1)], ubx[NS * k:NS * (k + 1)] = -np.inf, np.inf
-        nlp = {"x": zvar, "f": cost, "g": ca.vertcat(*g)}
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
-                "ipopt.max_iter": max_iter, "ipopt.constr_viol_tol": 1e-9,
-                "ipopt.linear_solver": "mumps"}
-        solver = ca.nlpsol("ref", "ipopt", nlp, opts)
+            add(tq, -TORQUE_MARGIN * lim.tau_max, TORQUE_MARGIN * lim.tau_max)
         # our layout is [s_0..s_N (12 each), u_0..u_{N-1}]; casadi reshapes column-major,
         # which for a (12, N+1) matrix is exactly knot after knot
+        zvar = ca.vertcat(ca.reshape(s, -1, 1), ca.reshape(u, -1, 1))
+        par = ca.vertcat(p_s0, p_catch, p_target, p_h)
+        box_lo = np.concatenate([lim.q_min + Q_MARGIN, -SPEED_MARGIN * lim.qd_max, -lim.qdd_max])
+        box_hi = np.concatenate([lim.q_max - Q_MARGIN, SPEED_MARGIN * lim.qd_max, lim.qdd_max])
+        self._lbx = np.concatenate([np.tile(box_lo, n + 1), np.tile(-lim.qddd_max, n)])
+        self._ubx = np.concatenate([np.tile(box_hi, n + 1), np.tile(lim.qddd_max, n)])
+        for k in (0, n):
+            self._lbx[NS * k:NS * (k + 1)], self._ubx[NS * k:NS * (k + 1)] = -np.inf, np.inf
+        self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
+        gexpr = ca.vertcat(*g)
+        nlp = {"x": zvar, "p": par, "f": cost, "g": gexpr}
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
+                "ipopt.max_iter": max_iter, "ipopt.constr_viol_tol": 1e-9,
+                "ipopt.linear_solver": "mumps", "expand": expand}
+        self._solver = ca.nlpsol("ref", "ipopt", nlp, opts)
+        self._g = ca.Function("g", [zvar, par], [gexpr])
+
+    def _params(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
+        target = self.settings.target if problem.target is None else problem.target
+        return np.concatenate([problem.start_state, problem.catch, target, grid.h])
+
+    def constraints(self, z: np.ndarray, problem: CatchThrowProblem,
+                    grid: TimeGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The constraint values g(z) and their bounds (lbg, ubg), in the NLP's row order:
+        init, continuity, final, catch, carry, release, cone, torque."""
+        return (np.array(self._g(z, self._params(problem, grid))).ravel(), self._lbg,
+                self._ubg)
+
+    def solve(self, problem: CatchThrowProblem, grid: TimeGrid,
+              z0: np.ndarray) -> ReferenceResult:
+        """IPOPT from the initial guess ``z0`` (the multiple-shooting layout)."""
         start = time.perf_counter()
-        res = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        res = self._solver(x0=z0, p=self._params(problem, grid), lbx=self._lbx, ubx=self._ubx,
+                           lbg=self._lbg, ubg=self._ubg)
         elapsed = time.perf_counter() - start
-        stats = solver.stats()
+        stats = self._solver.stats()
         return ReferenceResult(stats["return_status"], bool(stats["success"]),
                                np.array(res["x"]).ravel(), float(res["f"]), elapsed,
                                int(stats.get("iter_count", -1)))

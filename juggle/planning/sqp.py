@@ -1,27 +1,25 @@
-"""Sequential quadratic programming with OSQP: an l1 trust-region SQP (Sl1QP).
+"""Sequential quadratic programming on OSQP, with the exact Lagrangian Hessian.
 
-Each iteration linearises the constraints at the current point z (kinematics and inverse
-dynamics Jacobians) and solves, with OSQP, the QP for the step dz::
+The unknowns are the jerks u (N, 4); the knot states follow exactly (:mod:`condensing`), so
+every iterate keeps the start state and the continuity rows. Each iteration:
 
-    min  dz^T P dz / 2 + (P z)^T dz + mu * sum(s+ + s-)
-    s.t. lo - c(z)  <=  J dz            <=  hi - c(z)     linear rows (exact)
-         lo - c(z)  <=  J dz + s+ - s-  <=  hi - c(z)     nonlinear rows (elastic)
-         lo_box - z  <=  dz  <=  hi_box - z                              joint limits
-         s+, s- >= 0
+1. evaluates the nonlinear rows, their Jacobian and the Hessian of ``lambda . c`` at the knots
+   (:mod:`constraints`) and maps them onto the jerks;
+2. forms the Lagrangian Hessian ``R = d2 cost + T^T (sum lambda_i d2 c_i) T`` and makes it
+   positive definite for OSQP by reflecting its negative eigenvalues (``|w|``, with a small
+   floor): near a solution this leaves Newton's model intact where it is already convex. The
+   constraint curvature matters here: with the cost Hessian alone (Gauss-Newton) full steps
+   diverge from the optimum, because the catch, release and cone rows carry large multipliers;
+3. solves the QP (:mod:`qp`) for the step and new multipliers; if OSQP finds the linearisation
+   infeasible, it solves the elastic QP (l1 slacks on the nonlinear rows) instead;
+4. globalises with a backtracking line search on the l1 merit ``f + mu * sum(violation /
+   scale)``, with one second-order correction when the full step is rejected (against the
+   Maratos effect); mu stays above the multipliers.
 
-The elastic slacks keep every QP feasible even where the linearisation is not (far from the
-solution); a proximal term ``prox |dz|^2 / 2`` (scaled) acts as the trust region. Steps are
-accepted on the l1 merit ``f + mu * sum(violation)`` by the ratio of actual to predicted
-reduction, and the proximal weight grows or shrinks with that ratio. Nonlinear rows are scaled
-to O(1) by their typical magnitudes, and the variables by powers of their knot interval
-(q, h qd, h^2 qdd, h^3 u: ``D``): unscaled, OSQP calls this kind of QP infeasible
-(``shared/reference/runtime-notes.md``). The OSQP workspace is set up once per grid shape;
-later iterations and replans only update values (``Px`` when the grid is re-timed, ``Ax``,
-``q``, ``l``, ``u``) and warm start.
-
-Stops when every constraint holds within the tolerance (physical units) and the step is small
-(``converged``), at the iteration cap (``iteration_cap``, with the remaining violation), or when
-OSQP fails (``failed``).
+It stops ``converged`` when the largest constraint violation is at most ``tolerance`` (physical
+units of each row: m, m/s, m/s^2, N m, rad) and the QP predicts a cost change below
+``optimality_tolerance`` relative to the cost; at the iteration cap (``iteration_cap``, with the
+remaining violation in the statistics); or ``failed`` when OSQP fails or no step is acceptable.
 """
 
 from __future__ import annotations
@@ -30,39 +28,35 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 
+from juggle.planning.condensing import JerkMap
+from juggle.planning.constraints import TaskRows, TaskValues
 from juggle.planning.grid import TimeGrid
-from juggle.planning.problem import CatchThrowProblem
+from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
+from juggle.planning.qp import CondensedQP
 from juggle.planning.trajectory import NJ
-from juggle.planning.transcription import Transcription
-
-# Typical magnitudes of q [rad], qd [rad/s], qdd [rad/s^2], u [rad/s^3]: the variable scaling.
-_SCALE = (1.0, 4.0, 40.0, 600.0)
-_OSQP_SETTINGS = dict(
-    verbose=False, eps_abs=1e-4, eps_rel=1e-4, max_iter=10000, polishing=True,
-    warm_starting=True, adaptive_rho=True, check_termination=25, scaling=10,
-)
-# Step control: a proximal curvature ``prox |dz~|^2 / 2`` on every scaled QP variable (a
-# Levenberg-Marquardt trust region). It grows when a step is rejected and shrinks when steps go
-# well; it also keeps ADMM fast on the l1 (slack) and curvature-free (q, qd) parts of the QP.
-_PROX_COLD = 1e-2
-_PROX_WARM = 1.0
-_PROX_MIN = 1e-3
-_PROX_MAX = 1e8
-_MU0 = 100.0
-_DEBUG = False
 
 CONVERGED = "converged"
 ITERATION_CAP = "iteration_cap"
 FAILED = "failed"
 
+_MU0 = 10.0
+_ARMIJO = 1e-4
+_MAX_BACKTRACK = 8
+_DEBUG = False
+
 
 @dataclass(frozen=True)
 class SolveStats:
-    """How a solve went: SQP iterations, time in OSQP and in total [s], the final constraint
-    violation (max over rows, physical units), the cost, OSQP iterations summed, and status."""
+    """How a solve went.
+
+    Attributes:
+        status: converged, iteration_cap or failed. iterations: SQP iterations. qp_time: time
+        in OSQP [s]. total_time: wall time [s]. violation: largest constraint violation at the
+        end (physical units). cost: the objective [rad^2/s^3]. qp_iterations: ADMM iterations
+        summed. message: why it failed or stopped early. convexified: how many Hessian
+        eigenvalues were reflected, summed over iterations.
+    """
 
     status: str
     iterations: int
@@ -72,259 +66,203 @@ class SolveStats:
     cost: float
     qp_iterations: int
     message: str = ""
+    convexified: int = 0
+
+
+@dataclass(frozen=True)
+class SQPResult:
+    """The last iterate: jerks (N, 4), knot states (N + 1, 12), multipliers (m,), stats."""
+
+    jerks: np.ndarray
+    states: np.ndarray
+    lam: np.ndarray
+    stats: SolveStats
 
 
 class SQPSolver:
-    """Sl1QP for one transcription (one grid shape); reusable across problems and replans."""
+    """The SQP for one grid shape; reusable across problems and replans (keeps its QPs)."""
 
-    def __init__(self, tr: Transcription) -> None:
-        self.tr = tr
-        n, m = tr.n_vars, tr.n_rows
-        d = np.empty(n)
-        for k in range(tr.n_intervals + 1):
-            d[tr.s_index(k)] = np.repeat(_SCALE[:3], NJ)
-        for k in range(tr.n_intervals):
-            d[tr.u_index(k)] = _SCALE[3]
-        self.d = d
-        self.row_scale = tr.row_scale()
-        self.nl = tr.nonlinear_rows
-        self.lin = np.setdiff1d(np.arange(m), np.concatenate([self.nl, tr.box_rows]))
-        self._build_augmented()
-        self._solver: osqp.OSQP | None = None
-        self._x: np.ndarray | None = None
-        self._y: np.ndarray | None = None
-        self.mu = _MU0
-
-    def _build_augmented(self) -> None:
-        """The QP matrices with the elastic slacks: fixed structure, value positions."""
-        tr, m, n, k = self.tr, self.tr.n_rows, self.tr.n_vars, self.nl.size
-        a = tr.A
-        ids = sp.csc_matrix((np.arange(1, a.nnz + 1, dtype=float), a.indices, a.indptr),
-                            shape=a.shape)
-        pick = sp.csc_matrix((np.ones(k), (self.nl, np.arange(k))), shape=(m, k))
-        eye = sp.identity(k, format="csc")
-        aug = sp.bmat([[ids, -pick * 1e-300, pick * 1e-300],
-                       [None, eye * 1e-300, None], [None, None, eye * 1e-300]], format="csc")
-        aug.sort_indices()
-        # locate A's entries (positive ids) in the augmented data; the rest are slack entries
-        data = aug.data
-        is_a = data >= 1.0
-        self._a_pos = np.empty(a.nnz, dtype=np.int64)
-        self._a_pos[data[is_a].astype(np.int64) - 1] = np.flatnonzero(is_a)
-        fixed = np.where(is_a, 0.0, np.sign(data))
-        self._aug_data = fixed.copy()
-        self.A_aug = sp.csc_matrix((fixed, aug.indices, aug.indptr), shape=aug.shape)
-        self.n_aug, self.m_aug, self.k = n + 2 * k, m + 2 * k, k
-        # P of the QP: the cost and a proximal diagonal on every variable (the l1 slack and the
-        # curvature-free q, qd parts would leave ADMM crawling).
-        p = tr.P
-        n_aug = n + 2 * k
-        p_rows = p.indices
-        p_cols = np.repeat(np.arange(n), np.diff(p.indptr))
-        diag = np.arange(n_aug)
-        structure, (self._p_pos, self._p_diag_pos) = _union(
-            n_aug, [(p_rows, p_cols), (diag, diag)])
-        self._p_data = np.zeros(structure.nnz)
-        self.P_aug = structure
-        cols = np.repeat(np.arange(n), np.diff(p.indptr))
-        self._p_scale = self.d[p.indices] * self.d[cols]
-        self._a_col_scale = self.d[np.repeat(np.arange(n), np.diff(a.indptr))]
-        self._a_row_scale = 1.0 / self.row_scale[a.indices]
-
-    def solve(self, problem: CatchThrowProblem, grid: TimeGrid, z0: np.ndarray,
-              max_iterations: int, warm: bool = False) -> tuple[np.ndarray, SolveStats]:
-        """Solve from the initial guess ``z0``; returns the last iterate and the statistics."""
-        tr, tol = self.tr, self.tr.settings.tolerance
-        start = time.perf_counter()
-        self._set_scaling(grid)
-        lo, hi = tr.bounds(problem)
-        tr.linear_values(grid)
-        px = tr.cost_values(grid)
-        p_phys = sp.csc_matrix((px, tr.P.indices, tr.P.indptr), shape=tr.P.shape)
-        p_sym = p_phys + sp.triu(p_phys, 1).T
-        if not warm:
-            self._x = self._y = None
-            self.mu = _MU0
-        prox = _PROX_WARM if warm else _PROX_COLD
-        box = tr.box_rows
-        self._box_lo, self._box_hi = lo[box], hi[box]
-        z = np.clip(self._project(z0, lo, hi), self._box_lo, self._box_hi)
-        c = tr.evaluate(z, grid, problem)
-        phi, viol = self._merit(z, c, p_sym, lo, hi)
-        qp_time, qp_iters, status, message = 0.0, 0, ITERATION_CAP, ""
-        it = 0
-        for it in range(1, max_iterations + 1):
-            grad = p_sym @ z
-            t_qp = time.perf_counter()
-            res = self._qp(z, c, grad, px, lo, hi, prox)
-            qp_time += time.perf_counter() - t_qp
-            qp_iters += int(res.info.iter)
-            if res.info.status_val not in (1, 2):  # solved, solved inaccurate
-                status, message = FAILED, f"QP {res.info.status} at iteration {it}"
-                break
-            dz = res.x[: tr.n_vars] * self.d
-            slack = res.x[tr.n_vars:]
-            step = float(np.abs(res.x[: tr.n_vars]).max(initial=0.0))
-            lin_viol = float(np.maximum(slack, 0.0).sum())
-            # OSQP meets bounds to its tolerance: clip the step onto the joint limits exactly
-            z_new = np.clip(z + dz, self._box_lo, self._box_hi)
-            dz = z_new - z
-            lin_step = self._jac_dot(dz)  # J(z) dz, for a second-order correction
-            c_new = tr.evaluate(z_new, grid, problem)
-            v_old = float(self._scaled_violation(c, lo, hi).sum())
-            v_new = float(self._scaled_violation(c_new, lo, hi).sum())
-            f_old, f_new = 0.5 * float(z @ (p_sym @ z)), 0.5 * float(z_new @ (p_sym @ z_new))
-            if v_new < 0.9 * v_old and f_new > f_old:
-                # the step buys feasibility with cost: make the penalty high enough to prefer
-                # it (the usual l1 steering; mu only grows)
-                self.mu = min(max(self.mu, 2.0 * (f_new - f_old) / (v_old - v_new)), 1e9)
-            phi = f_old + self.mu * v_old
-            phi_new = f_new + self.mu * v_new
-            viol_new = self._merit(z_new, c_new, p_sym, lo, hi)[1]
-            pred = self.mu * v_old - (0.5 * dz @ (p_sym @ dz) + grad @ dz + self.mu * lin_viol)
-            rho = (phi - phi_new) / pred if pred > 1e-14 else (1.0 if phi_new <= phi else -1.0)
-            if _DEBUG:
-                print(f"it {it} qp {res.info.status} {res.info.iter} step {step:.3g} "
-                      f"prox {prox:.3g} lin_viol {lin_viol:.3g} pred {pred:.4g} "
-                      f"ared {phi - phi_new:.4g} rho {rho:.3g} viol {viol:.3g}->{viol_new:.3g} "
-                      f"mu {self.mu:.3g}")
-            if rho > 1e-4:
-                z, c, phi, viol = z_new, c_new, phi_new, viol_new
-                self._x, self._y = res.x, res.y
-                if rho > 0.75:
-                    prox = max(prox / 4.0, _PROX_MIN)
-                elif rho < 0.25:
-                    prox = prox * 4.0
-            else:
-                c = tr.evaluate(z, grid, problem)  # restore the Jacobians of the kept point
-                accepted = False
-                if v_new > 0.5 * v_old or rho < 0.0:
-                    # Second-order correction (against the Maratos effect): solve again with
-                    # the constraint values the rejected step met, less its linear part.
-                    res2 = self._qp(z, c_new - lin_step, grad, px, lo, hi, prox)
-                    qp_iters += int(res2.info.iter)
-                    if res2.info.status_val in (1, 2):
-                        z2 = np.clip(z + res2.x[: tr.n_vars] * self.d, self._box_lo,
-                                     self._box_hi)
-                        c2 = tr.evaluate(z2, grid, problem)
-                        phi2, viol2 = self._merit(z2, c2, p_sym, lo, hi)
-                        if phi2 < phi - 1e-4 * max(pred, 0.0):
-                            z, c, phi, viol = z2, c2, phi2, viol2
-                            self._x, self._y = res2.x, res2.y
-                            accepted = True
-                        else:
-                            c = tr.evaluate(z, grid, problem)
-                if not accepted:
-                    prox = prox * 10.0
-            # converged: feasible and the QP step (with its proximal term) leaves the Lagrangian
-            # gradient at the tolerance: stationarity of the NLP, not just a stalled step
-            kkt = prox * step
-            if viol <= tol and kkt <= 1e-3 and step <= 1e-3:
-                status = CONVERGED
-                break
-            if prox >= _PROX_MAX:
-                message = "no acceptable step"
-                break
-        stats = SolveStats(status, it, qp_time, time.perf_counter() - start, viol,
-                           tr.cost(z, grid), qp_iters, message)
-        return z, stats
-
-    def _project(self, z0: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """The point nearest to ``z0`` (in scaled units) that satisfies the linear rows (start,
-        continuity, rest) and the joint limits: every QP step keeps them, so the SQP starts on
-        them. A small QP (identity cost) solved by OSQP; if it fails, ``z0`` itself."""
-        tr = self.tr
-        rows = np.concatenate([self.lin, tr.box_rows])
-        a = sp.csc_matrix((tr.jacobian_data_linear(), tr.A.indices, tr.A.indptr),
-                          shape=tr.A.shape)[rows] @ sp.diags(self.d)
-        zs = z0 / self.d
-        m = osqp.OSQP()
-        m.setup(sp.identity(tr.n_vars, format="csc"), -zs, a.tocsc(), lo[rows], hi[rows],
-                verbose=False, eps_abs=1e-9, eps_rel=1e-9, max_iter=20000, polishing=True)
-        res = m.solve(raise_error=False)
-        if res.info.status_val not in (1, 2):
-            return z0.copy()
-        return res.x * self.d
-
-    def _set_scaling(self, grid: TimeGrid) -> None:
-        """Scale each knot's derivatives by powers of its interval: q, h qd, h^2 qdd, h^3 u.
-
-        Then every continuity row reads like the unit-interval integrator, with O(1)
-        coefficients (the scaling the runtime notes recommend)."""
-        tr = self.tr
-        hk = np.concatenate([grid.h, grid.h[-1:]])
-        d = self.d
-        for k in range(tr.n_intervals + 1):
-            h = float(hk[k])
-            d[tr.s_index(k)] = np.repeat([1.0, 1.0 / h, 1.0 / (h * h)], NJ)
-        for k in range(tr.n_intervals):
-            d[tr.u_index(k)] = 1.0 / float(grid.h[k]) ** 3
-        p, a, n = tr.P, tr.A, tr.n_vars
-        self._p_scale = d[p.indices] * d[np.repeat(np.arange(n), np.diff(p.indptr))]
-        self._a_col_scale = d[np.repeat(np.arange(n), np.diff(a.indptr))]
-
-    def _jac_dot(self, dz: np.ndarray) -> np.ndarray:
-        """J(z) dz (physical) with the Jacobian of the last evaluation."""
-        tr = self.tr
-        jac = sp.csc_matrix((tr.jacobian_data(), tr.A.indices, tr.A.indptr), shape=tr.A.shape)
-        return jac @ dz
+    def __init__(self, rows: TaskRows, settings: PlannerSettings) -> None:
+        self.rows = rows
+        self.settings = settings
+        lim = settings.limits
+        n = settings.shape.n_intervals
+        self.state_scale = np.concatenate([np.ones(NJ), lim.qd_max, lim.qdd_max])
+        self.state_lo = np.concatenate([lim.q_min + Q_MARGIN, -SPEED_MARGIN * lim.qd_max,
+                                        -lim.qdd_max])
+        self.state_hi = np.concatenate([lim.q_max - Q_MARGIN, SPEED_MARGIN * lim.qd_max,
+                                        lim.qdd_max])
+        self.jerk_max = lim.qddd_max
+        self.row_scale = rows.scale()
+        last = rows.last_knot()
+        self.qp = CondensedQP(n, last, self.row_scale, self.state_scale, False)
+        self.qp_elastic = CondensedQP(n, last, self.row_scale, self.state_scale, True)
+        self.rest = np.concatenate([settings.rest_q, np.zeros(2 * NJ)])
 
     # ------------------------------------------------------------------ pieces
-    def _scaled_violation(self, c: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Violation of every row, in scaled row units."""
-        v = np.maximum(lo - c, 0.0) + np.maximum(c - hi, 0.0)
-        return v / self.row_scale
+    def _violations(self, states: np.ndarray, u: np.ndarray, c: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray) -> tuple[float, float]:
+        """(sum of scaled violations, largest physical violation) of every constraint."""
+        nl = np.maximum(lo - c, 0.0) + np.maximum(c - hi, 0.0)
+        fin = np.abs(states[-1] - self.rest)
+        inner = states[1:-1]
+        box = np.maximum(self.state_lo - inner, 0.0) + np.maximum(inner - self.state_hi, 0.0)
+        jerk = np.maximum(np.abs(u) - self.jerk_max, 0.0)
+        scaled = (float((nl / self.row_scale).sum()) + float((fin / self.state_scale).sum())
+                  + float((box / self.state_scale).sum()) + float((jerk / self.jerk_max).sum()))
+        phys = max(float(nl.max(initial=0.0)), float(fin.max()), float(box.max(initial=0.0)),
+                   float(jerk.max(initial=0.0)))
+        return scaled, phys
 
-    def _merit(self, z: np.ndarray, c: np.ndarray, p_sym: sp.spmatrix, lo: np.ndarray,
-               hi: np.ndarray) -> tuple[float, float]:
-        """(l1 merit, max physical violation) at z."""
-        v = np.maximum(lo - c, 0.0) + np.maximum(c - hi, 0.0)
-        phys = float(v.max(initial=0.0))
-        return 0.5 * float(z @ (p_sym @ z)) + self.mu * float((v / self.row_scale).sum()), phys
+    def _lagrangian_hessian(self, jm: JerkMap, tk: np.ndarray, vals: TaskValues) -> np.ndarray:
+        r = jm.hessian()
+        if vals.hess is not None:
+            r = r + tk.T @ vals.hess @ tk
+        return r
 
-    def _qp(self, z: np.ndarray, c: np.ndarray, grad: np.ndarray, px: np.ndarray,
-            lo: np.ndarray, hi: np.ndarray, prox: float):  # -> osqp result
-        tr, k = self.tr, self.k
-        jac = tr.jacobian_data()
-        self._aug_data[self._a_pos] = jac * self._a_col_scale * self._a_row_scale
-        rs = self.row_scale
-        lq = np.where(np.isfinite(lo), (lo - c) / rs, -np.inf)
-        uq = np.where(np.isfinite(hi), (hi - c) / rs, np.inf)
-        box = tr.box_rows
-        lq[box] = np.minimum(lq[box], 0.0)  # a point outside the limits may stay (then moves in)
-        uq[box] = np.maximum(uq[box], 0.0)
-        lq_aug = np.concatenate([lq, np.zeros(2 * k)])
-        uq_aug = np.concatenate([uq, np.full(2 * k, np.inf)])
-        q = np.concatenate([grad * self.d, np.full(2 * k, self.mu)])
-        pd = self._p_data
-        pd[:] = 0.0
-        pd[self._p_diag_pos] = prox
-        pd[self._p_pos] += px * self._p_scale
-        if self._solver is None:
-            self._solver = osqp.OSQP()
-            p = sp.csc_matrix((pd, self.P_aug.indices, self.P_aug.indptr), shape=self.P_aug.shape)
-            a = sp.csc_matrix((self._aug_data, self.A_aug.indices, self.A_aug.indptr),
-                              shape=self.A_aug.shape)
-            self._solver.setup(p, q, a, lq_aug, uq_aug, **_OSQP_SETTINGS)
-        else:
-            self._solver.update(q=q, l=lq_aug, u=uq_aug, Px=pd, Ax=self._aug_data)
-        x0 = np.zeros(self.n_aug)
-        y0 = self._y if self._y is not None else np.zeros(self.m_aug)
-        self._solver.warm_start(x=x0, y=y0)
-        return self._solver.solve(raise_error=False)
+    def _convexify(self, r: np.ndarray) -> tuple[np.ndarray, int]:
+        """A positive definite Hessian for the QP: ``r`` itself if it is (Cholesky test), else
+        with its negative eigenvalues reflected (``|w|``, floored at 1e-8 of the largest), in
+        the QP's scaled variables. Returns (Hessian, number of eigenvalues changed)."""
+        d = self.qp.d
+        rs = r * d[:, None] * d[None, :]
+        rs = 0.5 * (rs + rs.T)
+        try:
+            np.linalg.cholesky(rs)
+            return r, 0
+        except np.linalg.LinAlgError:
+            pass
+        w, v = np.linalg.eigh(rs)
+        floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
+        bad = int((w < floor).sum())
+        w = np.maximum(np.abs(w), floor)
+        fixed = (v * w) @ v.T
+        return fixed / d[:, None] / d[None, :], bad
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, problem: CatchThrowProblem, grid: TimeGrid, u0: np.ndarray,
+              max_iterations: int, lam0: np.ndarray | None = None,
+              warm: bool = False) -> SQPResult:
+        """Solve from the jerks ``u0`` (N, 4); ``lam0``: multipliers to start the Hessian with
+        (a replan); ``warm``: keep the QP's dual warm start from the previous solve."""
+        st, rows = self.settings, self.rows
+        start = time.perf_counter()
+        jm = JerkMap(grid, st.jerk_weight)
+        for qp in (self.qp, self.qp_elastic):
+            qp.set_grid(jm.G, grid.h)
+            if not warm:
+                qp.reset()
+        tk = jm.sensitivity(rows.knots)
+        s0 = problem.start_state
+        shape = st.shape
+        taus = grid.knots[list(shape.cone_knots)] - grid.knots[shape.k_release]
+        lo, hi = rows.bounds(problem)
+        u = np.array(u0, dtype=float)
+        lam = lam0
+        mu = _MU0 if lam0 is None else max(_MU0, 1.2 * float(np.abs(lam0 * self.row_scale)
+                                                             .max(initial=0.0)))
+        states = jm.states(s0, u)
+        vals = rows.evaluate(states[rows.knots], taus, problem, order=2 if lam is not None else 1,
+                             lam=lam)
+        f = jm.cost(s0, u)
+        v_sum, v_max = self._violations(states, u, vals.c, lo, hi)
+        qp_time, qp_iters, convexified = 0.0, 0, 0
+        status, message, it = ITERATION_CAP, "", 0
+        damping = 0.0  # Levenberg-Marquardt weight, relative to the Hessian's diagonal
+        for it in range(1, max_iterations + 1):
+            grad = jm.gradient(s0, u).ravel()
+            assert vals.jac is not None
+            ju = vals.jac @ tk
+            r, bad = self._convexify(self._lagrangian_hessian(jm, tk, vals))
+            convexified += bad
+            if damping > 0.0:
+                d2 = self.qp.d**-2
+                r = r + damping * float(np.mean(np.diag(r) / d2)) * np.diag(d2)
+            args = (r, grad, ju, vals.c, lo, hi, self.rest - states[-1], states, self.state_lo,
+                    self.state_hi, u.ravel(), self.jerk_max)
+            # far from a solution a rough QP step does (ADMM's tolerance 1e-2; polishing often
+            # makes it exact anyway); near one, the full accuracy
+            eps = 1e-2 if v_max > 1e-2 else 1e-4
+            res = self.qp.solve(*args, eps=eps)
+            elastic = False
+            if not res.ok:
+                res = self.qp_elastic.solve(*args, mu=mu, eps=eps)
+                elastic = True
+            qp_time += res.time
+            qp_iters += res.iterations
+            if not res.ok:
+                status, message = FAILED, f"QP {res.status} at iteration {it}"
+                break
+            step = res.step
+            y_max = max(float(np.abs(res.lam * self.row_scale).max(initial=0.0)),
+                        float(np.abs(res.lam_lin * self.state_scale).max()))
+            mu = max(mu, 1.2 * y_max + 1.0)
+            phi = f + mu * v_sum
+            lin_left = float(np.abs(res.slack / self.row_scale).sum()) if elastic else 0.0
+            dphi = float(grad @ step) - mu * (v_sum - lin_left)
+            predicted = float(grad @ step + 0.5 * step @ r @ step)
+            accepted, alpha = False, 1.0
+            du = step.reshape(u.shape)
+            trial = self._trial(jm, s0, u + du, taus, problem, lo, hi, mu)
+            if trial[0] <= phi + _ARMIJO * min(dphi, 0.0):
+                accepted = True
+            else:
+                # second-order correction: the rows' values at the trial point, less the
+                # linear part of the step, with the same Jacobian and Hessian
+                c_soc = trial[3] - ju @ step
+                args_soc = (r, grad, ju, c_soc, lo, hi, self.rest - states[-1], states,
+                            self.state_lo, self.state_hi, u.ravel(), self.jerk_max)
+                qp = self.qp_elastic if elastic else self.qp
+                soc = qp.solve(*args_soc, mu=mu if elastic else 0.0, eps=eps)
+                qp_time += soc.time
+                qp_iters += soc.iterations
+                if soc.ok:
+                    t2 = self._trial(jm, s0, u + soc.step.reshape(u.shape), taus, problem, lo,
+                                     hi, mu)
+                    if t2[0] <= phi + _ARMIJO * min(dphi, 0.0):
+                        trial, du, accepted = t2, soc.step.reshape(u.shape), True
+                if not accepted:
+                    for _ in range(_MAX_BACKTRACK):
+                        alpha *= 0.5
+                        trial = self._trial(jm, s0, u + alpha * du, taus, problem, lo, hi, mu)
+                        if trial[0] <= phi + _ARMIJO * alpha * min(dphi, 0.0):
+                            accepted = True
+                            break
+            if _DEBUG:
+                print(f"it {it} qp {res.status} {res.iterations} el {elastic} bad {bad} "
+                      f"alpha {alpha:.3g} acc {accepted} f {f:.6g} viol {v_max:.3g} "
+                      f"pred {predicted:.3g} mu {mu:.3g} damp {damping:.2g}")
+            if not accepted:
+                status, message = FAILED, "no acceptable step (line search)"
+                break
+            # short steps: the quadratic model is poor here; damp the next ones (a trust region
+            # in Levenberg-Marquardt form), and relax the damping again after full steps
+            damping = min(max(10.0 * damping, 1e-4), 1e2) if alpha < 0.5 else (
+                damping * 0.1 if damping > 1e-6 else 0.0)
+            u = u + alpha * du
+            lam = res.lam if lam is None else lam + alpha * (res.lam - lam)
+            states = jm.states(s0, u)
+            vals = rows.evaluate(states[rows.knots], taus, problem, order=2, lam=lam)
+            f = jm.cost(s0, u)
+            v_sum, v_max = self._violations(states, u, vals.c, lo, hi)
+            if (v_max <= st.tolerance and alpha == 1.0
+                    and abs(predicted) <= st.optimality_tolerance * max(1.0, f)):
+                status = CONVERGED
+                break
+        stats = SolveStats(status, it, qp_time, time.perf_counter() - start, v_max, f,
+                           qp_iters, message, convexified)
+        lam_out = lam if lam is not None else np.zeros(rows.n_rows)
+        return SQPResult(u, states, lam_out, stats)
+
+    def _trial(self, jm: JerkMap, s0: np.ndarray, u: np.ndarray, taus: np.ndarray,
+               problem: CatchThrowProblem, lo: np.ndarray, hi: np.ndarray,
+               mu: float) -> tuple[float, float, float, np.ndarray]:
+        """(merit, scaled violation, cost, row values) at the jerks ``u``."""
+        states = jm.states(s0, u)
+        c = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
+        v_sum, _ = self._violations(states, u, c, lo, hi)
+        f = jm.cost(s0, u)
+        return f + mu * v_sum, v_sum, f, c
 
 
-def _union(n: int, entries: list[tuple[np.ndarray, np.ndarray]]
-           ) -> tuple[sp.csc_matrix, list[np.ndarray]]:
-    """The (n, n) CSC structure holding every (rows, cols) list, and for each list the
-    positions of its entries in the CSC data array (entries may coincide across lists)."""
-    keys = [c.astype(np.int64) * n + r.astype(np.int64) for r, c in entries]  # column-major
-    allk = np.unique(np.concatenate(keys))
-    rows, cols = allk % n, allk // n
-    m = sp.csc_matrix((np.zeros(allk.size), (rows, cols)), shape=(n, n))
-    m.sort_indices()
-    # CSC data order is column-major sorted: exactly the order of allk
-    return m, [np.searchsorted(allk, k) for k in keys]
-
-
-__all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "SQPSolver", "SolveStats"]
+__all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "SQPResult", "SQPSolver", "SolveStats"]
