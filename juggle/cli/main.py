@@ -16,7 +16,7 @@ from juggle.viz.gl import ensure_gl_backend
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from juggle.cli import config_cmd, model_cmd, track_cmd
+    from juggle.cli import config_cmd, model_cmd, plan_cmd, track_cmd
 
     parser = argparse.ArgumentParser(
         prog="juggle",
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     config_cmd.register(sub)
     model_cmd.register(sub)
     track_cmd.register(sub)
+    plan_cmd.register(sub)
     return parser
 
 

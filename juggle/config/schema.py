@@ -280,7 +280,7 @@ class PlannerConfig:
     n_approach: int = setting(12, "Intervals from the start to the catch.", ge=2, le=60)
     n_carry: int = setting(8, "Intervals from the catch to the release.", ge=2, le=60)
     n_recovery: int = setting(10, "Intervals from the release to rest.", ge=3, le=60)
-    n_cone: int = setting(3, "Of these, intervals in the clean-release window.", ge=1, le=10)
+    n_cone: int = setting(4, "Of these, intervals in the clean-release window.", ge=1, le=10)
     carry_time: float = setting(0.4, "Catch to release [s] (the public code: 0.4 s).",
                                 gt=0.05, le=2.0)
     recovery_time: float = setting(0.6, "Release to rest at robot.rest_q [s].", gt=0.1, le=3.0)
@@ -318,10 +318,10 @@ class PlannerConfig:
         gt=0,
     )
     optimality_tolerance: float = setting(
-        1e-6, "... and the last QP step predicts a cost change below this fraction of the "
+        1e-5, "... and the last QP step predicts a cost change below this fraction of the "
         "cost.", gt=0, lt=1,
     )
-    max_iterations: int = setting(40, "SQP iteration cap of a cold solve.", ge=1)
+    max_iterations: int = setting(80, "SQP iteration cap of a cold solve.", ge=1)
     max_iterations_warm: int = setting(8, "SQP iteration cap of a warm-started replan.", ge=1)
 
     def validate(self, prefix: str) -> None:
@@ -335,6 +335,16 @@ class PlannerConfig:
         if self.min_lead >= self.max_lead:
             raise ConfigError(f"{_join(prefix, 'min_lead')} = {self.min_lead:g}: must be below "
                               f"{_join(prefix, 'max_lead')} = {self.max_lead:g}")
+
+
+@dataclass(frozen=True)
+class PlanConfig:
+    """The one instance that ``juggle plan`` solves: a catch from rest."""
+
+    catch: tuple[float, ...] = setting(
+        (0.50, 0.05), "Touchdown point on the catch plane (x, y) [m].", length=2
+    )
+    lead: float = setting(0.65, "Time from the start (arm at rest) to the catch [s].", gt=0)
 
 
 @dataclass(frozen=True)
@@ -358,4 +368,5 @@ class Config:
     control: ControlConfig = section(ControlConfig, "The controller.")
     mocap: MocapConfig = section(MocapConfig, "Motion capture.")
     planner: PlannerConfig = section(PlannerConfig, "The planner.")
+    plan: PlanConfig = section(PlanConfig, "The instance of `juggle plan`.")
     sim: SimConfig = section(SimConfig, "The simulation.")

@@ -124,7 +124,10 @@ class TaskRows:
         s[rows.catch] = np.repeat([0.01, 0.1, 1.0], 3)  # [m], [m/s], [m/s^2]
         s[rows.carry] = 1.0  # [m/s^2]
         s[rows.release] = np.repeat([1.0, 0.01], 3)  # [m/s^2], [m]
-        s[rows.cone] = 0.001  # [m]
+        # [m]: the ball leaves like tau^3, so the rows near the release are tiny
+        n = self.shape.n_cone
+        frac = (np.arange(1, n + 1) / n) ** 2  # knot times / cone_time (grid.make_grid)
+        s[rows.cone] = np.repeat(1e-3 * frac**3 + 1e-7, self.n_facets)
         s[rows.torque] = 10.0  # [N m]
         return s
 

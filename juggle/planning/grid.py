@@ -8,6 +8,9 @@ The trajectory runs through three phases, each with its own number of intervals:
 - **carry** ``[t_TD, t_TO]``: ``n_carry`` equal intervals of ``carry / n_carry``;
 - **recovery** ``[t_TO, t_end]``: first ``n_cone`` short intervals covering the clean-release
   window ``(t_TO, t_TO + cone_time]``, then ``n_recovery - n_cone`` equal intervals to the end.
+  The window's knots sit at ``cone_time (i / n_cone)^2`` after the release, dense near it:
+  the ball leaves the funnel like ``tau^3`` (position, speed and acceleration are equal at the
+  release), so the direction in which it leaves is decided in the first few milliseconds.
 
 Times [s]. Knot k sits at ``knots[k]``; interval k runs from knot k to knot k + 1.
 """
@@ -26,7 +29,7 @@ class GridShape:
     n_approach: int = 12
     n_carry: int = 8
     n_recovery: int = 10
-    n_cone: int = 3
+    n_cone: int = 4
 
     def __post_init__(self) -> None:
         if min(self.n_approach, self.n_carry, self.n_recovery) < 1:
@@ -96,7 +99,7 @@ def make_grid(shape: GridShape, t0: float, t_catch: float, carry: float, recover
     s = shape
     approach = np.full(s.n_approach, (t_catch - t0) / s.n_approach)
     carry_h = np.full(s.n_carry, carry / s.n_carry)
-    cone_h = np.full(s.n_cone, cone_time / s.n_cone)
+    cone_h = cone_time * np.diff((np.arange(s.n_cone + 1) / s.n_cone) ** 2)
     rest_h = np.full(s.n_recovery - s.n_cone, (recovery - cone_time) / (s.n_recovery - s.n_cone))
     h = np.concatenate([approach, carry_h, cone_h, rest_h])
     knots = t0 + np.concatenate([[0.0], np.cumsum(h)])

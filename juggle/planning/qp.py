@@ -5,18 +5,23 @@ For a step ``du`` (N * 4,) of the jerks the QP is::
     min  du^T R du / 2 + g^T du                          R: Lagrangian Hessian (convexified)
     s.t. s_N + T_N du = rest                              final rows (12)
          lo_s <= s_k + T_k du <= hi_s,  k = 1 .. N - 1    joint position, speed, acceleration
+         |qd_k + qdd_k h_k / 2| <= v_max, k = 1 .. N - 1   speed between the knots (below)
          lo_u <= u + du <= hi_u                            jerk limits
          lo <= c + J du <= hi                              nonlinear rows, linearised
 
-and in *elastic* mode the nonlinear rows get slacks ``c + J du + p - n``, ``p, n >= 0``, priced
-at ``mu (p + n)``, so that the QP is feasible even where the linearisation is not.
+The speed inside interval k is a quadratic in time whose Bernstein control points are qd_k,
+``qd_k + qdd_k h_k / 2`` and qd_{k+1}; by the convex-hull property, bounding the middle one as
+well keeps the speed within the limit over the whole interval, not only at the knots (the
+acceleration is linear between knots, the knots bound it). In *elastic* mode the nonlinear
+rows get slacks ``c + J du + p - n``, ``p, n >= 0``, priced at ``mu (p + n)``, so that the QP
+is feasible even where the linearisation is not.
 
 Structure: T_k has a nonzero for every jerk before knot k of the same joint; a nonlinear row
-depending on knot k has one for every jerk before k. That pattern depends on the grid shape only:
-it is built once, the OSQP workspace is set up once, and every later solve only updates values
-(``update(Px=, Ax=, q=, l=, u=)``) and warm starts. Variables are scaled by powers of their
-interval and rows by their typical magnitudes, so that the QP is O(1) for OSQP (unscaled,
-OSQP reports this kind of QP infeasible: ``shared/reference/runtime-notes.md``).
+depending on knot k has one for every jerk before k. That pattern depends on the grid shape
+only: it is built once, the OSQP workspace is set up once, and every later solve only updates
+values (``update(Px=, Ax=, q=, l=, u=)``) and warm starts. Variables are scaled by powers of
+their interval and rows by their typical magnitudes, so that the QP is O(1) for OSQP
+(unscaled, OSQP reports this kind of QP infeasible: ``shared/reference/runtime-notes.md``).
 
 OSQP's ADMM converges slowly on this small, dense, ill-conditioned QP (the constraint
 curvature spans many decades), but its *polishing* step solves the QP exactly once the active
@@ -38,7 +43,7 @@ from juggle.planning.trajectory import NJ, NS
 _OSQP_SETTINGS = dict(
     verbose=False, eps_abs=1e-4, eps_rel=1e-4, eps_prim_inf=1e-5, eps_dual_inf=1e-5,
     max_iter=10000, polishing=True, polish_refine_iter=5, warm_starting=True,
-    adaptive_rho=True, check_termination=10, scaling=10,
+    adaptive_rho=True, check_termination=10, scaling=10, rho=0.1,
 )
 
 
@@ -87,7 +92,8 @@ class CondensedQP:
         #       | slack bounds (2m, elastic)
         self.r_final = 0
         self.r_state = NS
-        self.r_jerk = NS + NS * (n - 1)
+        self.r_bulge = NS + NS * (n - 1)
+        self.r_jerk = self.r_bulge + NJ * (n - 1)
         self.r_nl = self.r_jerk + nu
         self.r_slack = self.r_nl + m
         self.n_rows = self.r_slack + (2 * m if elastic else 0)
@@ -105,6 +111,9 @@ class CondensedQP:
             for o in range(3):
                 for j in range(NJ):
                     add(self.r_state + NS * (k - 1) + NJ * o + j, joint_cols[j][:k])
+        for k in range(1, n):
+            for j in range(NJ):
+                add(self.r_bulge + NJ * (k - 1) + j, joint_cols[j][:k])
         for i in range(nu):
             add(self.r_jerk + i, np.array([i]))
         for r in range(m):
@@ -139,6 +148,7 @@ class CondensedQP:
             self.A[self.r_nl:self.r_slack, nu + m:] = -np.eye(m)
             self.A[self.r_slack:, nu:] = np.eye(2 * m)
         self.A[self.r_jerk:self.r_nl, :nu] = np.eye(nu)
+        self._h = np.ones(n)
         self._solver: osqp.OSQP | None = None
         self._x: np.ndarray | None = None
         self._y: np.ndarray | None = None
@@ -156,16 +166,26 @@ class CondensedQP:
         scale = np.tile(self.state_scale, n + 1)[:, None]
         full = full / scale * d[None, :]
         self.A[self.r_final:self.r_state, :self.n] = full[NS * n:]
-        self.A[self.r_state:self.r_jerk, :self.n] = full[NS:NS * n]
+        self.A[self.r_state:self.r_bulge, :self.n] = full[NS:NS * n]
+        # middle Bernstein point of the speed: (qd_k + h_k / 2 qdd_k) / v_scale, k = 1 .. N-1
+        hk = h[1:]
+        gb = g[1, 1:n] + 0.5 * hk[:, None] * g[2, 1:n]  # (N - 1, N)
+        bulge = np.einsum("ki,jl->kjil", gb, eye).reshape((n - 1) * NJ, n * NJ)
+        vs = np.tile(self.state_scale[NJ:2 * NJ], n - 1)[:, None]
+        self.A[self.r_bulge:self.r_jerk, :self.n] = bulge / vs * d[None, :]
+        self._h = h
 
     def reset(self) -> None:
-        """Forget the warm start (a new, unrelated problem)."""
+        """Forget the warm start and ADMM's adapted step size (a new, unrelated problem): a
+        cold solve then does not depend on what was solved before."""
         self._x = self._y = None
+        if self._solver is not None:
+            self._solver.update_settings(rho=_OSQP_SETTINGS["rho"])
 
     def solve(self, hess: np.ndarray, grad: np.ndarray, jac: np.ndarray, c: np.ndarray,
               lo: np.ndarray, hi: np.ndarray, final_res: np.ndarray, states: np.ndarray,
               state_lo: np.ndarray, state_hi: np.ndarray, u: np.ndarray, jerk_max: np.ndarray,
-              mu: float = 0.0, eps: float = 1e-4) -> QPResult:
+              mu: float = 0.0, eps: float = 1e-4, max_iter: int | None = None) -> QPResult:
         """One QP (physical inputs; scaling is done here).
 
         Args:
@@ -174,7 +194,7 @@ class CondensedQP:
             states: (N + 1, 12) current knot states; state_lo, state_hi: (12,) limits.
             u: (n,) current jerks; jerk_max: (4,). mu: elastic penalty (elastic mode).
             eps: ADMM's tolerance (OSQP's eps_abs and eps_rel; its polishing usually makes the
-            solution exact anyway).
+            solution exact anyway). max_iter: ADMM's iteration cap (default: the settings').
         """
         nu, m, d = self.n, self.m_nl, self.d
         rs = self.row_scale
@@ -184,17 +204,22 @@ class CondensedQP:
         ss = self.state_scale
         lq[:NS] = uq[:NS] = final_res / ss
         inner = states[1:-1]
-        lq[self.r_state:self.r_jerk] = ((state_lo - inner) / ss).ravel()
-        uq[self.r_state:self.r_jerk] = ((state_hi - inner) / ss).ravel()
+        lq[self.r_state:self.r_bulge] = ((state_lo - inner) / ss).ravel()
+        uq[self.r_state:self.r_bulge] = ((state_hi - inner) / ss).ravel()
+        mid = speed_midpoints(states, self._h)
+        vs = ss[NJ:2 * NJ]
+        lq[self.r_bulge:self.r_jerk] = ((state_lo[NJ:2 * NJ] - mid) / vs).ravel()
+        uq[self.r_bulge:self.r_jerk] = ((state_hi[NJ:2 * NJ] - mid) / vs).ravel()
         jm = np.tile(jerk_max, self.n_intervals)
         lq[self.r_jerk:self.r_nl] = (-jm - u) / d
         uq[self.r_jerk:self.r_nl] = (jm - u) / d
         lq[self.r_nl:self.r_slack] = np.where(np.isfinite(lo), (lo - c) / rs, -np.inf)
         uq[self.r_nl:self.r_slack] = np.where(np.isfinite(hi), (hi - c) / rs, np.inf)
-        # a row that the current point violates may stay where it is (then moves inward)
+        # a limit that the current point violates (a rough initial guess) must be met halfway
+        # by this step, not at once: the QP stays feasible and the violation still vanishes
         sl = slice(self.r_state, self.r_nl)
-        lq[sl] = np.minimum(lq[sl], 0.0)
-        uq[sl] = np.maximum(uq[sl], 0.0)
+        lq[sl] = np.where(lq[sl] > 0.0, 0.5 * lq[sl], lq[sl])
+        uq[sl] = np.where(uq[sl] < 0.0, 0.5 * uq[sl], uq[sl])
         q = np.zeros(self.n_vars)
         q[:nu] = grad * d
         p_full = hess * d[:, None] * d[None, :]
@@ -233,7 +258,7 @@ class CondensedQP:
         if x is None:
             solver.update_settings(eps_abs=eps, eps_rel=eps,
                                    check_termination=_OSQP_SETTINGS["check_termination"],
-                                   max_iter=_OSQP_SETTINGS["max_iter"])
+                                   max_iter=max_iter or _OSQP_SETTINGS["max_iter"])
             y0 = self._y if self._y is not None else np.zeros(self.n_rows)
             solver.warm_start(x=np.zeros(self.n_vars), y=y0)
             res = solver.solve(raise_error=False)
@@ -255,6 +280,12 @@ class CondensedQP:
         lam_lin = y[:NS] / ss
         slack = (x[nu:nu + m] - x[nu + m:]) * rs if self.elastic else np.zeros(m)
         return QPResult(ok, status, step, lam, lam_lin, slack, iters, run_time)
+
+
+def speed_midpoints(states: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Middle Bernstein control points ``qd_k + qdd_k h_k / 2`` of the speed in the intervals
+    starting at knots 1 .. N - 1, (N - 1, 4) [rad/s]; states (N + 1, 12), h (N,) [s]."""
+    return states[1:-1, NJ:2 * NJ] + 0.5 * h[1:, None] * states[1:-1, 2 * NJ:]
 
 
 def _kkt_ok(ax: np.ndarray, rows: np.ndarray, cols: np.ndarray, n_rows: int, x: np.ndarray,

@@ -33,7 +33,7 @@ from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows, TaskValues
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
-from juggle.planning.qp import CondensedQP
+from juggle.planning.qp import CondensedQP, speed_midpoints
 from juggle.planning.trajectory import NJ
 
 CONVERGED = "converged"
@@ -44,6 +44,8 @@ _MU0 = 10.0
 _ARMIJO = 1e-4
 _MAX_BACKTRACK = 8
 _DEBUG = False
+STEP_TOLERANCE = 1e-3  # [rad]: the last full step moves no knot by more (scaled jerk steps)
+EARLY_ADMM_CAP = 1000  # ADMM iterations per QP while the violation is still large
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,7 @@ class SQPSolver:
         self.qp = CondensedQP(n, last, self.row_scale, self.state_scale, False)
         self.qp_elastic = CondensedQP(n, last, self.row_scale, self.state_scale, True)
         self.rest = np.concatenate([settings.rest_q, np.zeros(2 * NJ)])
+        self._h = np.ones(n)
 
     # ------------------------------------------------------------------ pieces
     def _violations(self, states: np.ndarray, u: np.ndarray, c: np.ndarray, lo: np.ndarray,
@@ -107,9 +110,12 @@ class SQPSolver:
         fin = np.abs(states[-1] - self.rest)
         inner = states[1:-1]
         box = np.maximum(self.state_lo - inner, 0.0) + np.maximum(inner - self.state_hi, 0.0)
+        mid = np.abs(speed_midpoints(states, self._h)) - self.state_hi[NJ:2 * NJ]
+        box = np.hstack([box, np.maximum(mid, 0.0)])
+        scale = np.concatenate([self.state_scale, self.state_scale[NJ:2 * NJ]])
         jerk = np.maximum(np.abs(u) - self.jerk_max, 0.0)
         scaled = (float((nl / self.row_scale).sum()) + float((fin / self.state_scale).sum())
-                  + float((box / self.state_scale).sum()) + float((jerk / self.jerk_max).sum()))
+                  + float((box / scale).sum()) + float((jerk / self.jerk_max).sum()))
         phys = max(float(nl.max(initial=0.0)), float(fin.max()), float(box.max(initial=0.0)),
                    float(jerk.max(initial=0.0)))
         return scaled, phys
@@ -121,17 +127,17 @@ class SQPSolver:
         return r
 
     def _convexify(self, r: np.ndarray) -> tuple[np.ndarray, int]:
-        """A positive definite Hessian for the QP: ``r`` itself if it is (Cholesky test), else
-        with its negative eigenvalues reflected (``|w|``, floored at 1e-8 of the largest), in
-        the QP's scaled variables. Returns (Hessian, number of eigenvalues changed)."""
+        """A positive definite Hessian for the QP, in the QP's scaled variables: ``r`` itself
+        if it is (Cholesky test), else with its negative eigenvalues reflected (``|w|``,
+        floored at 1e-8 of the largest), a saddle-free Newton step. (Augmenting with the
+        equality rows and shifting, IPOPT's inertia correction, was tried: here it rarely
+        gave a definite matrix without distorting the step more.) Returns (Hessian, number
+        of eigenvalues reflected)."""
         d = self.qp.d
         rs = r * d[:, None] * d[None, :]
         rs = 0.5 * (rs + rs.T)
-        try:
-            np.linalg.cholesky(rs)
+        if _is_pd(rs):
             return r, 0
-        except np.linalg.LinAlgError:
-            pass
         w, v = np.linalg.eigh(rs)
         floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
         bad = int((w < floor).sum())
@@ -148,6 +154,7 @@ class SQPSolver:
         st, rows = self.settings, self.rows
         start = time.perf_counter()
         jm = JerkMap(grid, st.jerk_weight)
+        self._h = grid.h
         for qp in (self.qp, self.qp_elastic):
             qp.set_grid(jm.G, grid.h)
             if not warm:
@@ -200,7 +207,8 @@ class SQPSolver:
             phi = f + mu * v_sum
             lin_left = float(np.abs(res.slack / self.row_scale).sum()) if elastic else 0.0
             dphi = float(grad @ step) - mu * (v_sum - lin_left)
-            predicted = float(grad @ step + 0.5 * step @ r @ step)
+            first_order = float(grad @ step)  # the cost change the step buys, to first order
+            step_size = float(np.abs(step / self.qp.d).max())  # scaled: [rad] at interval end
             accepted, alpha = False, 1.0
             du = step.reshape(u.shape)
             trial = self._trial(jm, s0, u + du, taus, problem, lo, hi, mu)
@@ -231,22 +239,25 @@ class SQPSolver:
             if _DEBUG:
                 print(f"it {it} qp {res.status} {res.iterations} el {elastic} bad {bad} "
                       f"alpha {alpha:.3g} acc {accepted} f {f:.6g} viol {v_max:.3g} "
-                      f"pred {predicted:.3g} mu {mu:.3g} damp {damping:.2g}")
+                      f"g.dz {first_order:.3g} |dz~| {step_size:.2g} mu {mu:.3g} "
+                      f"damp {damping:.2g}")
             if not accepted:
                 status, message = FAILED, "no acceptable step (line search)"
                 break
             # short steps: the quadratic model is poor here; damp the next ones (a trust region
             # in Levenberg-Marquardt form), and relax the damping again after full steps
-            damping = min(max(10.0 * damping, 1e-4), 1e2) if alpha < 0.5 else (
-                damping * 0.1 if damping > 1e-6 else 0.0)
+            if alpha < 0.5:
+                damping = min(max(10.0 * damping, 1e-4), 1e2)
+            elif alpha == 1.0:
+                damping = damping * 0.5 if damping > 1e-6 else 0.0
             u = u + alpha * du
             lam = res.lam if lam is None else lam + alpha * (res.lam - lam)
             states = jm.states(s0, u)
             vals = rows.evaluate(states[rows.knots], taus, problem, order=2, lam=lam)
             f = jm.cost(s0, u)
             v_sum, v_max = self._violations(states, u, vals.c, lo, hi)
-            if (v_max <= st.tolerance and alpha == 1.0
-                    and abs(predicted) <= st.optimality_tolerance * max(1.0, f)):
+            if (v_max <= st.tolerance and alpha == 1.0 and step_size <= STEP_TOLERANCE
+                    and abs(first_order) <= st.optimality_tolerance * max(1.0, f)):
                 status = CONVERGED
                 break
         stats = SolveStats(status, it, qp_time, time.perf_counter() - start, v_max, f,
@@ -263,6 +274,14 @@ class SQPSolver:
         v_sum, _ = self._violations(states, u, c, lo, hi)
         f = jm.cost(s0, u)
         return f + mu * v_sum, v_sum, f, c
+
+
+def _is_pd(m: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(m)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 __all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "SQPResult", "SQPSolver", "SolveStats"]

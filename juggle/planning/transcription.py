@@ -14,6 +14,8 @@ continuity 12 N     s_{k+1} = A(h_k) s_k + B(h_k) u_k (exact integration: linear
 final      12       s_N = (rest_q, 0, 0)
 box        bounds   joint position (0.005 rad inside), speed (98.5 %) and acceleration
                     limits at knots 1 .. N - 1, jerk limits on every interval
+speed      4 (N-1)  |qd_k + qdd_k h_k / 2| <= 98.5 % of the limit, k = 1 .. N - 1: with the
+                    knots, the speed's Bernstein points, so the limit holds between knots
 task       m        the nonlinear rows of :mod:`juggle.planning.constraints`
 ========== ======== =========================================================================
 
@@ -86,6 +88,9 @@ class Transcription:
         out["final"] = float(np.abs(states[-1] - rest).max())
         lo, hi = self.variable_bounds()
         out["box"] = float(np.max(np.maximum(lo - z, 0.0) + np.maximum(z - hi, 0.0)))
+        vmax = SPEED_MARGIN * self.settings.limits.qd_max
+        mid = states[1:-1, NJ:2 * NJ] + 0.5 * grid.h[1:, None] * states[1:-1, 2 * NJ:]
+        out["speed"] = float(np.max(np.abs(mid) - vmax, initial=0.0).clip(min=0.0))
         taus = grid.knots[list(self.shape.cone_knots)] - grid.knots[self.shape.k_release]
         c = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
         rlo, rhi = self.rows.bounds(problem)

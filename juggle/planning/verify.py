@@ -77,11 +77,15 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     big_t = settings.flight_time
     land = rel.x + rel.xd * big_t + 0.5 * GRAVITY * big_t**2
     ex["release_target"] = float(np.linalg.norm(land - target))
+    # carry: at least a_min up to the last carry knot; then the specific force must fall to
+    # zero at the release (xdd = g there), so it need only stay >= 0 (the ball seated)
+    t_last = float(traj.knots[settings.shape.k_release - 1])
     carry = (t >= t_td) & (t < t_to)
     worst = -np.inf
     for i in np.flatnonzero(carry):
         s = kin.state(q[i], qd[i], qdd[i])
-        worst = max(worst, settings.a_min - float((s.xdd - GRAVITY) @ s.axis))
+        need = settings.a_min if t[i] <= t_last + 1e-9 else 0.0
+        worst = max(worst, need - float((s.xdd - GRAVITY) @ s.axis))
     ex["carry"] = float(worst)
     cone = (t > t_to + 1e-6) & (t <= t_to + settings.cone_time + 1e-9)
     alpha = np.arccos(settings.cos_cone)

@@ -23,8 +23,8 @@ def juggle(*args, check=False):
 def test_help_lists_only_working_commands():
     out = juggle("--help", check=True).stdout
     assert "config" in out and "model" in out
-    assert "track" in out
-    for absent in ("sim ", "run ", "replay", "sweep", "plan "):
+    assert "track" in out and "plan" in out
+    for absent in ("sim ", "run ", "replay", "sweep"):
         assert absent not in out.split("positional arguments")[1].split("options")[0]
 
 

@@ -22,7 +22,8 @@ def rows(robot):
 def _point(robot, rows, rng):
     q, qd, qdd = random_states(robot, rng, rows.n_knots)
     states = np.hstack([q, qd, qdd])
-    taus = np.array([0.02, 0.04, 0.06])
+    n = rows.shape.n_cone
+    taus = 0.06 * (np.arange(1, n + 1) / n) ** 2
     rest = np.array(CFG.robot.rest_q)
     problem = CatchThrowProblem(0.0, rest, np.zeros(4), np.zeros(4), 0.6,
                                 np.array([0.45, 0.0, 1.0]))

@@ -14,7 +14,9 @@ def test_catch_and_release_fall_on_knots_and_retiming_keeps_the_shape():
     assert g.t_catch == pytest.approx(0.63) and g.knots[shape.k_catch] == 0.63
     assert g.t_release == pytest.approx(1.03)
     assert g.t_end == pytest.approx(1.63)
-    np.testing.assert_allclose(np.diff(g.knots[shape.k_release:shape.k_release + 4]), 0.02)
+    # the release window's knots are graded, dense near the release: tau_i = 0.06 (i/3)^2
+    window = g.knots[shape.k_release:shape.k_release + 4] - g.t_release
+    np.testing.assert_allclose(window, 0.06 * (np.arange(4) / 3) ** 2, atol=1e-12)
     later = make_grid(shape, 0.1, 0.7, 0.4, 0.6, 0.06)  # the prediction moved: re-timed
     np.testing.assert_allclose(np.diff(later.knots[:shape.k_catch + 1]), 0.05)
     np.testing.assert_allclose(later.h[shape.k_catch:], g.h[shape.k_catch:])

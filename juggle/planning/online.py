@@ -1,0 +1,145 @@
+"""Online replanning (paper III-B): when to plan, from which state, and which plan to keep.
+
+:class:`OnlinePlanner` is called with every new touchdown prediction of the ball the tracker
+selected (or None when no ball is to be caught). It runs the paper's policy:
+
+- **idle** (no plan, or the last one has ended): a selected ball gets a new plan from the
+  arm's resting state;
+- **vacant** (the arm is approaching a catch): every new prediction of the same ball replans
+  the whole trajectory, warm-started from the current plan shifted in time, at most
+  ``planner.rate_hz`` times a second; a different ball gets a new plan;
+- **carry** (between catch and release): no replanning, the release happens as planned;
+- **recovery** (after the release): a new incoming ball cancels the follow-through and
+  recovery and gets a new catch plan from the current state.
+
+Every plan starts where the controller will be when it takes effect: the current plan sampled
+``planner.latency`` after the call. A catch sooner than ``min_lead`` after that is not planned
+(too late), one later than ``max_lead`` waits for a better prediction. A failed plan never
+replaces the current one: the arm keeps what it has (the count is in the statistics).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from juggle.config.schema import Config
+from juggle.planning.planner import Plan, Planner
+from juggle.planning.problem import CatchThrowProblem
+from juggle.planning.trajectory import JointTrajectory
+
+IDLE = "idle"
+VACANT = "vacant"
+CARRY = "carry"
+RECOVERY = "recovery"
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The selected ball's predicted touchdown: ball id, time [s] and point (3,) [m]."""
+
+    ball: int
+    t: float
+    point: np.ndarray
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What one call did: ``plan`` is a new plan for the controller or None (keep the current
+    one); ``phase`` the phase it was taken in; ``reason`` says why, for logs and dashboards."""
+
+    plan: Plan | None
+    phase: str
+    reason: str
+    attempted: Plan | None = None
+
+
+@dataclass
+class OnlineStats:
+    """Counters over a session."""
+
+    cold: int = 0
+    warm: int = 0
+    failed: int = 0
+    skipped_rate: int = 0
+    skipped_lead: int = 0
+    solve_times: list[float] = field(default_factory=list)
+
+
+class OnlinePlanner:
+    """The replanning policy around a :class:`Planner`; holds the plan the controller runs."""
+
+    def __init__(self, planner: Planner, cfg: Config) -> None:
+        self.planner = planner
+        p = cfg.planner
+        self.min_period = 1.0 / p.rate_hz
+        self.latency = p.latency
+        self.min_lead = p.min_lead
+        self.max_lead = p.max_lead
+        self.rest = np.array(cfg.robot.rest_q)
+        self.current: Plan | None = None
+        self.ball: int | None = None  # the ball the current plan catches
+        self._last_solve = -np.inf
+        self.stats = OnlineStats()
+
+    @property
+    def trajectory(self) -> JointTrajectory | None:
+        """The trajectory the controller should track (None: hold)."""
+        return self.current.trajectory if self.current is not None else None
+
+    def phase(self, t: float) -> str:
+        """The arm's phase at time ``t`` [s] under the current plan."""
+        traj = self.trajectory
+        if traj is None or t >= traj.t_end:
+            return IDLE
+        if t < traj.t_catch:
+            return VACANT
+        if t < traj.t_release:
+            return CARRY
+        return RECOVERY
+
+    def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) the controller will command at ``t`` (the rest pose when idle)."""
+        traj = self.trajectory
+        if traj is None:
+            return self.rest.copy(), np.zeros(4), np.zeros(4)
+        return traj.sample(t)
+
+    def update(self, now: float, prediction: Prediction | None) -> Decision:
+        """One call per new prediction (or with None when no ball is selected)."""
+        phase = self.phase(now)
+        if prediction is None:
+            return Decision(None, phase, "no ball to catch")
+        if phase == CARRY:
+            return Decision(None, phase, "carrying: the release happens as planned")
+        same = phase == VACANT and prediction.ball == self.ball
+        if phase == RECOVERY and prediction.ball == self.ball:
+            return Decision(None, phase, "the ball just thrown")
+        t0 = now + self.latency
+        lead = prediction.t - t0
+        if lead < self.min_lead:
+            self.stats.skipped_lead += 1
+            return Decision(None, phase, f"catch in {lead:.3f} s: too late to plan")
+        if lead > self.max_lead:
+            self.stats.skipped_lead += 1
+            return Decision(None, phase, f"catch in {lead:.3f} s: waiting for a closer one")
+        if same and now - self._last_solve < self.min_period:
+            self.stats.skipped_rate += 1
+            return Decision(None, phase, "replanning rate limit")
+        q, qd, qdd = self.state_at(t0)
+        problem = CatchThrowProblem(t0, q, qd, qdd, prediction.t, np.asarray(prediction.point))
+        plan = self.planner.plan(problem, warm=self.current if same else None)
+        self._last_solve = now
+        self.stats.solve_times.append(plan.stats.total_time)
+        if not plan.ok:
+            self.stats.failed += 1
+            return Decision(None, phase, f"plan failed: {plan.stats.message}", plan)
+        if same:
+            self.stats.warm += 1
+        else:
+            self.stats.cold += 1
+        self.current, self.ball = plan, prediction.ball
+        kind = "replanned" if same else "new catch"
+        return Decision(plan, phase, f"{kind}: {plan.status} in {plan.stats.iterations} "
+                        "iterations", plan)

@@ -1,0 +1,86 @@
+"""The replanning policy: when it plans, from which state, and what it keeps."""
+
+import numpy as np
+import pytest
+
+from juggle.config import load_config
+from juggle.planning.online import CARRY, IDLE, RECOVERY, VACANT, OnlinePlanner, Prediction
+from juggle.planning.planner import Planner
+from juggle.planning.problem import PlannerSettings
+
+CFG = load_config()
+
+
+@pytest.fixture(scope="module")
+def planner(robot):
+    return Planner(robot, PlannerSettings.from_config(CFG))
+
+
+def _catch(t, dx=0.0):
+    return Prediction(1, t, np.array([0.5 + dx, 0.1, CFG.catch.plane_z]))
+
+
+def test_idle_arm_gets_a_plan_that_starts_after_the_latency(planner):
+    online = OnlinePlanner(planner, CFG)
+    assert online.phase(0.0) == IDLE
+    d = online.update(0.0, _catch(0.7))
+    assert d.plan is not None and d.plan.ok
+    traj = d.plan.trajectory
+    assert traj.t_start == pytest.approx(CFG.planner.latency)
+    np.testing.assert_allclose(traj.states[0, :4], CFG.robot.rest_q)
+    assert online.phase(0.3) == VACANT and online.phase(0.75) == CARRY
+    assert online.phase(traj.t_release + 0.01) == RECOVERY
+    assert online.phase(traj.t_end + 0.01) == IDLE
+
+
+def test_replans_continue_the_current_plan_and_respect_the_rate(planner):
+    online = OnlinePlanner(planner, CFG)
+    first = online.update(0.0, _catch(0.7)).plan
+    skipped = online.update(0.01, _catch(0.7, 0.004))
+    assert skipped.plan is None and "rate" in skipped.reason
+    now = 1.0 / CFG.planner.rate_hz + 0.001
+    d = online.update(now, _catch(0.695, 0.01))
+    assert d.plan is not None and online.stats.warm == 1
+    t0 = now + CFG.planner.latency
+    q, qd, qdd = first.trajectory.sample(t0)
+    np.testing.assert_allclose(d.plan.trajectory.states[0], np.concatenate([q, qd, qdd]),
+                               atol=1e-12)
+    assert d.plan.problem.catch[0] == pytest.approx(0.51)
+
+
+def test_no_replanning_during_the_carry(planner):
+    online = OnlinePlanner(planner, CFG)
+    plan = online.update(0.0, _catch(0.7)).plan
+    t = 0.5 * (plan.trajectory.t_catch + plan.trajectory.t_release)
+    d = online.update(t, _catch(0.7, 0.02))
+    assert d.plan is None and d.phase == CARRY
+    assert online.current is plan
+
+
+def test_new_ball_during_recovery_cancels_it(planner):
+    online = OnlinePlanner(planner, CFG)
+    plan = online.update(0.0, _catch(0.7)).plan
+    t = plan.trajectory.t_release + 0.1
+    assert online.update(t, _catch(t + 0.6)).plan is None  # the ball just thrown
+    d = online.update(t, Prediction(2, t + 0.65, np.array([0.4, -0.1, CFG.catch.plane_z])))
+    assert d.plan is not None and online.ball == 2
+    start = d.plan.trajectory.states[0]
+    q, qd, qdd = plan.trajectory.sample(t + CFG.planner.latency)
+    np.testing.assert_allclose(start, np.concatenate([q, qd, qdd]), atol=1e-12)
+    assert np.abs(start[4:8]).max() > 0.1  # mid-recovery: the arm is moving
+
+
+def test_leads_outside_the_window_are_not_planned(planner):
+    online = OnlinePlanner(planner, CFG)
+    assert online.update(0.0, _catch(0.05)).plan is None
+    assert online.update(0.0, _catch(5.0)).plan is None
+    assert online.stats.skipped_lead == 2 and online.current is None
+
+
+def test_failed_plan_keeps_the_current_one(planner):
+    online = OnlinePlanner(planner, CFG)
+    plan = online.update(0.0, _catch(0.7)).plan
+    far = Prediction(2, 0.5, np.array([2.5, 0.0, CFG.catch.plane_z]))  # out of reach
+    d = online.update(0.1, far)
+    assert d.plan is None and d.attempted is not None and not d.attempted.ok
+    assert online.current is plan and online.stats.failed == 1

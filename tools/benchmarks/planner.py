@@ -1,0 +1,138 @@
+"""The catch-and-throw planner: cold solves, warm-started replans, and IPOPT on the same NLP.
+
+Instances: ``JUGGLE_BENCH_PLANS`` (default 50) seeded random catches across the workspace
+(juggle.planning.instances: from rest, lead 0.5-0.8 s, target moved by up to 0.1 m). For each:
+
+- a cold solve by the SQP (from the joint-space quintic guess), timed end to end (grid,
+  guess, SQP, dense check);
+- IPOPT (CasADi, expanded graph, MUMPS) on the same NLP from the same initial guess, timed;
+- five warm-started replans 50 ms apart (the paper's 20 Hz), each from the state the
+  previous plan reaches 10 ms later, with the prediction moved by tracker-like noise
+  (touchdown point 2 mm, time 2 ms, per replan) — the online loop's real-time iterations.
+
+The cost gap compares instances that both solvers converged on.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+from juggle.config import load_config
+from juggle.model.robot import load_robot
+from juggle.planning.condensing import JerkMap
+from juggle.planning.instances import random_instances
+from juggle.planning.planner import Planner
+from juggle.planning.problem import CatchThrowProblem, PlannerSettings
+from juggle.planning.sqp import CONVERGED
+
+PLANS = int(os.environ.get("JUGGLE_BENCH_PLANS", "50"))
+REPLANS = 5
+SEED = 7
+
+DESCRIPTION = {
+    "instances": "random catch/throw instances",
+    "cold_ms_p50": "cold solve, median [ms]",
+    "cold_ms_p95": "cold solve, p95 [ms] (target <= 50)",
+    "cold_ms_max": "cold solve, max [ms]",
+    "cold_iterations_p50": "SQP iterations of a cold solve, median",
+    "cold_iterations_p95": "SQP iterations of a cold solve, p95",
+    "cold_iterations_max": "SQP iterations of a cold solve, max",
+    "cold_converged": "fraction of cold solves that converged",
+    "cold_ok": "fraction of cold solves that passed the dense check (usable plans)",
+    "replan_ms_p50": "warm-started replan, median [ms] (target <= 5)",
+    "replan_ms_p95": "warm-started replan, p95 [ms] (target <= 10)",
+    "replan_ms_max": "warm-started replan, max [ms]",
+    "replan_iterations_p50": "SQP iterations of a replan, median",
+    "replan_iterations_p95": "SQP iterations of a replan, p95",
+    "replan_converged": "fraction of replans that converged",
+    "replan_ok": "fraction of replans that passed the dense check",
+    "ipopt_ms_p50": "IPOPT on the same NLP, median [ms]",
+    "ipopt_ms_p95": "IPOPT, p95 [ms]",
+    "ipopt_iterations_p50": "IPOPT iterations, median",
+    "ipopt_converged": "fraction IPOPT solved",
+    "ipopt_speed_ratio": "median over instances of IPOPT time / SQP cold time (target >= 5)",
+    "cost_gap_max": "largest relative cost difference SQP - IPOPT, both converged",
+    "cost_gap_min": "most negative relative cost difference (SQP found a better minimum)",
+    "cost_within_1pct": "fraction of both-converged instances with |gap| <= 1 %",
+    "sqp_violation_max": "largest constraint violation of a converged SQP plan",
+}
+
+
+def _q(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else float("nan")
+
+
+def run() -> dict[str, float]:
+    from juggle.planning.reference import ReferenceSolver
+
+    cfg = load_config()
+    settings = PlannerSettings.from_config(cfg)
+    robot = load_robot()
+    planner = Planner(robot, settings)
+    ref = ReferenceSolver(robot, settings)
+    rng = np.random.default_rng(SEED + 1)
+    cold_ms, cold_it, cold_conv, cold_ok = [], [], [], []
+    ipopt_ms, ipopt_it, ipopt_ok, ratio, gaps, viol = [], [], [], [], [], []
+    rep_ms, rep_it, rep_conv, rep_ok = [], [], [], []
+    for i, problem in enumerate(random_instances(cfg, PLANS, SEED)):
+        print(f"  instance {i + 1}/{PLANS}", file=sys.stderr, flush=True)
+        plan = planner.plan(problem)
+        cold_ms.append(1e3 * plan.stats.total_time)
+        cold_it.append(plan.stats.iterations)
+        cold_conv.append(plan.status == CONVERGED)
+        cold_ok.append(plan.ok)
+        grid = planner.grid_for(problem)
+        u0 = planner.fit_jerks(problem, grid, planner.initial_states(problem, grid))
+        jm = JerkMap(grid, settings.jerk_weight)
+        z0 = planner.tr.join(jm.states(problem.start_state, u0), u0)
+        res = ref.solve(problem, grid, z0)
+        ipopt_ms.append(1e3 * res.time)
+        ipopt_it.append(res.iterations)
+        ipopt_ok.append(res.success)
+        ratio.append(res.time / plan.stats.total_time)
+        if res.success and plan.status == CONVERGED:
+            gaps.append((plan.stats.cost - res.cost) / res.cost)
+            viol.append(plan.stats.violation)
+        current = plan
+        for _ in range(REPLANS):
+            if not current.ok:
+                break
+            pr = current.problem
+            t0 = pr.t0 + 0.05 + cfg.planner.latency
+            if pr.t_catch - t0 < cfg.planner.min_lead:
+                break
+            q, qd, qdd = current.trajectory.sample(t0)
+            catch = pr.catch + np.append(rng.normal(scale=0.002, size=2), 0.0)
+            nxt = CatchThrowProblem(t0, q, qd, qdd, pr.t_catch + rng.normal(scale=0.002),
+                                    catch, pr.target)
+            replan = planner.plan(nxt, warm=current)
+            rep_ms.append(1e3 * replan.stats.total_time)
+            rep_it.append(replan.stats.iterations)
+            rep_conv.append(replan.status == CONVERGED)
+            rep_ok.append(replan.ok)
+            if replan.ok:
+                current = replan
+    return {
+        "instances": float(PLANS),
+        "cold_ms_p50": _q(cold_ms, 50), "cold_ms_p95": _q(cold_ms, 95),
+        "cold_ms_max": max(cold_ms),
+        "cold_iterations_p50": _q(cold_it, 50), "cold_iterations_p95": _q(cold_it, 95),
+        "cold_iterations_max": float(max(cold_it)),
+        "cold_converged": float(np.mean(cold_conv)), "cold_ok": float(np.mean(cold_ok)),
+        "replan_ms_p50": _q(rep_ms, 50), "replan_ms_p95": _q(rep_ms, 95),
+        "replan_ms_max": max(rep_ms) if rep_ms else float("nan"),
+        "replan_iterations_p50": _q(rep_it, 50), "replan_iterations_p95": _q(rep_it, 95),
+        "replan_converged": float(np.mean(rep_conv)) if rep_conv else float("nan"),
+        "replan_ok": float(np.mean(rep_ok)) if rep_ok else float("nan"),
+        "ipopt_ms_p50": _q(ipopt_ms, 50), "ipopt_ms_p95": _q(ipopt_ms, 95),
+        "ipopt_iterations_p50": _q(ipopt_it, 50),
+        "ipopt_converged": float(np.mean(ipopt_ok)),
+        "ipopt_speed_ratio": _q(ratio, 50),
+        "cost_gap_max": max(gaps) if gaps else float("nan"),
+        "cost_gap_min": min(gaps) if gaps else float("nan"),
+        "cost_within_1pct": float(np.mean(np.abs(gaps) <= 0.01)) if gaps else float("nan"),
+        "sqp_violation_max": max(viol) if viol else float("nan"),
+    }
