@@ -93,8 +93,7 @@ class Planner:
             return self._failed(problem, None, str(exc), start)
         lam0 = None
         if warm is not None and warm.trajectory is not None:
-            states, _ = warm.trajectory.shifted_to(grid.knots)
-            u0 = self.fit_jerks(problem, grid, states)
+            u0 = self.continue_jerks(problem, grid, warm.trajectory)
             lam0 = warm.multipliers if warm.multipliers.size else None
             cap, is_warm = self.settings.max_iterations_warm, True
         else:
@@ -109,7 +108,7 @@ class Planner:
             grid.knots.copy(), res.states.copy(), res.jerks.copy(), grid.t_catch,
             grid.t_release)
         assert traj is not None
-        check = verify(traj, problem, self.settings, self.kin, self.dyn)
+        check = verify(traj, problem, self.settings, self.kin, self.dyn, chain=self.chain)
         rel = self.kin.state(*np.split(res.states[self.settings.shape.k_release], 3))
         release = (rel.x, rel.xd)
         status = stats.status
@@ -173,6 +172,36 @@ class Planner:
             m = (grid.knots >= a[0]) & (grid.knots <= b[0])
             states[m] = _quintic(a, b, grid.knots[m])
         return states
+
+    def continue_jerks(self, problem: CatchThrowProblem, grid: TimeGrid,
+                       previous: JointTrajectory) -> np.ndarray:
+        """Warm-start jerks (N, 4) on the re-timed ``grid`` from the ``previous`` plan: the
+        intervals from the catch on have the same lengths, so they keep the previous jerks;
+        the approach jerks reach the previous catch state exactly (equality-constrained least
+        squares) while following the previous approach, resampled, as closely as possible.
+        The trajectory after the catch is then the previous one, unchanged: only what the
+        new prediction moved is left for the SQP."""
+        s = self.settings.shape
+        na, kc = s.n_approach, s.k_catch
+        if previous.jerks.shape[0] != grid.h.size:
+            return self.fit_jerks(problem, grid, previous.shifted_to(grid.knots)[0])
+        jm = JerkMap(grid, self.settings.jerk_weight)
+        target, _ = previous.shifted_to(grid.knots[:kc + 1])
+        catch_state = previous.states[s.k_catch]
+        free = jm.states(problem.start_state, np.zeros((grid.h.size, NJ)))[:kc + 1]
+        h = float(np.mean(grid.h[:na]))
+        w = np.array([1.0, h, h * h])
+        g = jm.G[:, :kc + 1, :na]  # (3, kc + 1, na)
+        a = (g * w[:, None, None]).reshape(-1, na)
+        rhs = ((target - free).reshape(-1, 3, NJ) * w[None, :, None]).transpose(1, 0, 2)
+        rhs = rhs.reshape(-1, NJ)
+        c = g[:, kc, :]  # (3, na): the catch knot's (q, qd, qdd) per unit approach jerk
+        d = (catch_state - free[kc]).reshape(3, NJ)
+        kkt = np.block([[a.T @ a, c.T], [c, np.zeros((3, 3))]])
+        sol = np.linalg.lstsq(kkt, np.vstack([a.T @ rhs, d]), rcond=None)[0]
+        u = np.vstack([sol[:na], previous.jerks[kc:]])
+        lim = self.settings.limits.qddd_max
+        return np.clip(u, -lim, lim)
 
     def fit_jerks(self, problem: CatchThrowProblem, grid: TimeGrid,
                   states: np.ndarray) -> np.ndarray:

@@ -40,6 +40,11 @@ import scipy.sparse as sp
 
 from juggle.planning.trajectory import NJ, NS
 
+# solved, solved inaccurately, or stopped at the iteration cap (osqp 1.x status values)
+_USABLE = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
+           osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+_POLISH_ROUNDS = 8
+_FULL_RECOVERY = 0.02  # scaled violation of a limit row that one QP step must remove at once
 _OSQP_SETTINGS = dict(
     verbose=False, eps_abs=1e-4, eps_rel=1e-4, eps_prim_inf=1e-5, eps_dual_inf=1e-5,
     max_iter=10000, polishing=True, polish_refine_iter=5, warm_starting=True,
@@ -150,15 +155,22 @@ class CondensedQP:
         self.A[self.r_jerk:self.r_nl, :nu] = np.eye(nu)
         self._h = np.ones(n)
         self._solver: osqp.OSQP | None = None
+        self._last_px: np.ndarray | None = None
+        self._last_ax: np.ndarray | None = None
         self._x: np.ndarray | None = None
         self._y: np.ndarray | None = None
 
     # ------------------------------------------------------------------ values
-    def set_grid(self, g: np.ndarray, h: np.ndarray) -> None:
+    def set_grid(self, g: np.ndarray, h: np.ndarray, hess_diag: np.ndarray | None = None) -> None:
         """Linear rows from the jerk responses ``g`` (3, N + 1, N) of :class:`JerkMap`, and the
-        variable scaling from the interval lengths ``h`` (N,) [s]: a jerk step of 1 / h^3
-        moves its interval's end position by O(1) (the scaling the runtime notes ask for)."""
+        variable scaling: with the cost Hessian's diagonal ``hess_diag`` (N * 4,), Jacobi
+        scaling (each scaled jerk has unit curvature in the cost, which cut ADMM's iterations
+        and the SQP's on the random instances); without it, 1 / h^3 per interval (``h``: (N,)
+        interval lengths [s]; a scaled jerk step then moves its interval's end position by
+        O(1)). Unscaled, OSQP reports this kind of QP infeasible (runtime notes)."""
         self.d = np.repeat(1.0 / h**3, NJ)
+        if hess_diag is not None:
+            self.d = 1.0 / np.sqrt(hess_diag)
         n, d = self.n_intervals, self.d
         eye = np.eye(NJ)
         # response of state (k, o, j) to jerk (i, j'): g[o, k, i] delta_jj'
@@ -215,11 +227,15 @@ class CondensedQP:
         uq[self.r_jerk:self.r_nl] = (jm - u) / d
         lq[self.r_nl:self.r_slack] = np.where(np.isfinite(lo), (lo - c) / rs, -np.inf)
         uq[self.r_nl:self.r_slack] = np.where(np.isfinite(hi), (hi - c) / rs, np.inf)
-        # a limit that the current point violates (a rough initial guess) must be met halfway
-        # by this step, not at once: the QP stays feasible and the violation still vanishes
+        # a limit that the current point violates by much (a rough initial guess) must be met
+        # halfway by this step, not at once: the QP stays feasible and the violation still
+        # vanishes; a small violation (scaled, below _FULL_RECOVERY) is removed at once, or
+        # the violation would only halve per iteration near the solution
         sl = slice(self.r_state, self.r_nl)
-        lq[sl] = np.where(lq[sl] > 0.0, 0.5 * lq[sl], lq[sl])
-        uq[sl] = np.where(uq[sl] < 0.0, 0.5 * uq[sl], uq[sl])
+        lq[sl] = np.where(lq[sl] > _FULL_RECOVERY, np.maximum(0.5 * lq[sl], _FULL_RECOVERY),
+                          lq[sl])
+        uq[sl] = np.where(uq[sl] < -_FULL_RECOVERY, np.minimum(0.5 * uq[sl], -_FULL_RECOVERY),
+                          uq[sl])
         q = np.zeros(self.n_vars)
         q[:nu] = grad * d
         p_full = hess * d[:, None] * d[None, :]
@@ -228,8 +244,8 @@ class CondensedQP:
             q[nu:] = mu
             p_full = np.pad(p_full, (0, 2 * m))
             p_full[np.arange(nu, self.n_vars), np.arange(nu, self.n_vars)] = 1e-6 * mu
-        px = p_full[self._p_r, self._p_c]
         ax = self.A[self._a_r, self._a_c]
+        px = p_full[self._p_r, self._p_c]
         if self._solver is None:
             self._solver = osqp.OSQP()
             p = sp.csc_matrix((px, self._p_struct.indices, self._p_struct.indptr),
@@ -237,24 +253,26 @@ class CondensedQP:
             a = sp.csc_matrix((ax, self._a_struct.indices, self._a_struct.indptr),
                               shape=self._a_struct.shape)
             self._solver.setup(p, q, a, lq, uq, **_OSQP_SETTINGS)
+        elif (self._last_px is not None and self._last_ax is not None
+              and np.array_equal(px, self._last_px)
+              and np.array_equal(ax, self._last_ax)):
+            # same matrices (a second-order correction, a retry): no refactorisation
+            self._solver.update(q=q, l=lq, u=uq)
         else:
             self._solver.update(Px=px, Ax=ax, q=q, l=lq, u=uq)
+        self._last_px, self._last_ax = px, ax
         solver = self._solver
         iters, run_time = 0, 0.0
         x = y = None
         status = ""
         if self._y is not None and self._x is not None:
-            # Warm path: from the last solution's primal and dual values, let OSQP polish at
-            # once (one ADMM iteration, then the exact KKT solve on the active set those
-            # values imply). Accepted only if the result satisfies the QP's optimality
-            # conditions (checked below); otherwise ADMM runs to its tolerance.
-            solver.update_settings(eps_abs=1e3, eps_rel=1e3, check_termination=1, max_iter=1)
-            solver.warm_start(x=np.zeros(self.n_vars), y=self._y)
-            res = solver.solve(raise_error=False)
-            iters, run_time = int(res.info.iter), float(res.info.run_time)
-            if res.info.status_polish == 1 and _kkt_ok(ax, self._a_r, self._a_c, self.n_rows,
-                                                       res.x, res.y, lq, uq):
-                x, y, status = res.x, res.y, "polished from the warm start"
+            # Warm path: from the last solution's dual values, let OSQP polish at once (one
+            # ADMM iteration, then the exact KKT solve on the active set those values imply),
+            # and repeat from each polished point while it is not the QP's solution: a
+            # primal-dual active-set iteration driven through OSQP's polish.
+            x, y, n, t = self._polish_rounds(solver, np.zeros(self.n_vars), self._y, ax, lq, uq)
+            iters, run_time = n, t
+            status = "polished from the warm start"
         if x is None:
             solver.update_settings(eps_abs=eps, eps_rel=eps,
                                    check_termination=_OSQP_SETTINGS["check_termination"],
@@ -267,9 +285,15 @@ class CondensedQP:
             status = str(res.info.status)
             # solved, solved inaccurate, or stopped at the iteration cap with a usable iterate:
             # the SQP's line search decides whether the step is good enough
-            if res.info.status_val in (1, 2, -2) and res.x is not None and bool(
+            if res.info.status_val in _USABLE and res.x is not None and bool(
                     np.all(np.isfinite(res.x))):
                 x, y = res.x, res.y
+                if not (res.info.status_polish == 1 and _kkt_ok(ax, self._a_r, self._a_c,
+                                                                self.n_rows, x, y, lq, uq)):
+                    xp, yp, n, t = self._polish_rounds(solver, x, y, ax, lq, uq)
+                    iters, run_time = iters + n, run_time + t
+                    if xp is not None:
+                        x, y, status = xp, yp, status + ", then polished"
         ok = x is not None
         if x is None or y is None:
             x, y = np.zeros(self.n_vars), np.zeros(self.n_rows)
@@ -280,6 +304,26 @@ class CondensedQP:
         lam_lin = y[:NS] / ss
         slack = (x[nu:nu + m] - x[nu + m:]) * rs if self.elastic else np.zeros(m)
         return QPResult(ok, status, step, lam, lam_lin, slack, iters, run_time)
+
+
+    def _polish_rounds(self, solver: osqp.OSQP, x: np.ndarray, y: np.ndarray, ax: np.ndarray,
+                       lq: np.ndarray, uq: np.ndarray
+                       ) -> tuple[np.ndarray | None, np.ndarray | None, int, float]:
+        """Up to ``_POLISH_ROUNDS`` polishes, each from the last polished point; returns the
+        first that satisfies the QP's optimality conditions (or None), ADMM iterations, time."""
+        solver.update_settings(eps_abs=1e3, eps_rel=1e3, check_termination=1, max_iter=1)
+        iters, run_time = 0, 0.0
+        for _ in range(_POLISH_ROUNDS):
+            solver.warm_start(x=x, y=y)
+            res = solver.solve(raise_error=False)
+            iters += int(res.info.iter)
+            run_time += float(res.info.run_time)
+            if res.info.status_polish != 1:
+                break
+            if _kkt_ok(ax, self._a_r, self._a_c, self.n_rows, res.x, res.y, lq, uq):
+                return res.x, res.y, iters, run_time
+            x, y = res.x, res.y
+        return None, None, iters, run_time
 
 
 def speed_midpoints(states: np.ndarray, h: np.ndarray) -> np.ndarray:

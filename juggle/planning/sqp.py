@@ -11,7 +11,10 @@ every iterate keeps the start state and the continuity rows. Each iteration:
    constraint curvature matters here: with the cost Hessian alone (Gauss-Newton) full steps
    diverge from the optimum, because the catch, release and cone rows carry large multipliers;
 3. solves the QP (:mod:`qp`) for the step and new multipliers; if OSQP finds the linearisation
-   infeasible, it solves the elastic QP (l1 slacks on the nonlinear rows) instead;
+   infeasible, it solves the elastic QP (l1 slacks on the nonlinear rows) instead. ADMM gets a
+   small iteration cap (``ADMM_CAP``; OSQP's polish on the active set usually makes the step
+   exact anyway), and a large one (``ADMM_RETRY_CAP``) only when the line search rejects the
+   capped step;
 4. globalises with a backtracking line search on the l1 merit ``f + mu * sum(violation /
    scale)``, with one second-order correction when the full step is rejected (against the
    Maratos effect); mu stays above the multipliers.
@@ -33,7 +36,7 @@ from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows, TaskValues
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
-from juggle.planning.qp import CondensedQP, speed_midpoints
+from juggle.planning.qp import CondensedQP, QPResult, speed_midpoints
 from juggle.planning.trajectory import NJ
 
 CONVERGED = "converged"
@@ -45,7 +48,8 @@ _ARMIJO = 1e-4
 _MAX_BACKTRACK = 8
 _DEBUG = False
 STEP_TOLERANCE = 1e-3  # [rad]: the last full step moves no knot by more (scaled jerk steps)
-EARLY_ADMM_CAP = 1000  # ADMM iterations per QP while the violation is still large
+ADMM_CAP = 100  # ADMM iterations per QP (polishing usually finishes the job)
+ADMM_RETRY_CAP = 5000  # ... and when the line search rejected the capped step
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,29 @@ class SQPResult:
     states: np.ndarray
     lam: np.ndarray
     stats: SolveStats
+
+
+# the array arguments of CondensedQP.solve: hess, grad, jac, c, lo, hi, final_res, states,
+# state_lo, state_hi, u, jerk_max
+_QPArgs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+@dataclass
+class _Step:
+    """One QP step and its line search (internal)."""
+
+    res: QPResult | None
+    accepted: bool
+    alpha: float
+    mu: float
+    du: np.ndarray
+    trial: tuple[float, float, float, np.ndarray] | None
+    elastic: bool
+    qp_time: float
+    qp_iterations: int
+    exact: bool
+    qp_status: str
 
 
 class SQPSolver:
@@ -156,7 +183,7 @@ class SQPSolver:
         jm = JerkMap(grid, st.jerk_weight)
         self._h = grid.h
         for qp in (self.qp, self.qp_elastic):
-            qp.set_grid(jm.G, grid.h)
+            qp.set_grid(jm.G, grid.h, np.diag(jm.hessian()))
             if not warm:
                 qp.reset()
         tk = jm.sensitivity(rows.knots)
@@ -185,59 +212,31 @@ class SQPSolver:
             if damping > 0.0:
                 d2 = self.qp.d**-2
                 r = r + damping * float(np.mean(np.diag(r) / d2)) * np.diag(d2)
-            args = (r, grad, ju, vals.c, lo, hi, self.rest - states[-1], states, self.state_lo,
-                    self.state_hi, u.ravel(), self.jerk_max)
+            args: _QPArgs = (r, grad, ju, vals.c, lo, hi, self.rest - states[-1], states,
+                             self.state_lo, self.state_hi, u.ravel(), self.jerk_max)
             # far from a solution a rough QP step does (ADMM's tolerance 1e-2; polishing often
-            # makes it exact anyway); near one, the full accuracy
+            # makes it exact anyway); near one, the full accuracy. ADMM stops at a small
+            # iteration cap first; only if the line search rejects that step does it run
+            # again with a large one.
             eps = 1e-2 if v_max > 1e-2 else 1e-4
-            res = self.qp.solve(*args, eps=eps)
-            elastic = False
-            if not res.ok:
-                res = self.qp_elastic.solve(*args, mu=mu, eps=eps)
-                elastic = True
-            qp_time += res.time
-            qp_iters += res.iterations
-            if not res.ok:
-                status, message = FAILED, f"QP {res.status} at iteration {it}"
+            for cap in (ADMM_CAP, ADMM_RETRY_CAP):
+                step_try = self._step(args, eps, cap, mu, jm, s0, u, taus, problem, lo, hi,
+                                      f, v_sum)
+                qp_time += step_try.qp_time
+                qp_iters += step_try.qp_iterations
+                if step_try.accepted or step_try.res is None or step_try.exact:
+                    break
+            res, accepted, alpha = step_try.res, step_try.accepted, step_try.alpha
+            if res is None:
+                status, message = FAILED, f"QP {step_try.qp_status} at iteration {it}"
                 break
+            mu, du, elastic = step_try.mu, step_try.du, step_try.elastic
             step = res.step
-            y_max = max(float(np.abs(res.lam * self.row_scale).max(initial=0.0)),
-                        float(np.abs(res.lam_lin * self.state_scale).max()))
-            mu = max(mu, 1.2 * y_max + 1.0)
-            phi = f + mu * v_sum
-            lin_left = float(np.abs(res.slack / self.row_scale).sum()) if elastic else 0.0
-            dphi = float(grad @ step) - mu * (v_sum - lin_left)
             first_order = float(grad @ step)  # the cost change the step buys, to first order
-            step_size = float(np.abs(step / self.qp.d).max())  # scaled: [rad] at interval end
-            accepted, alpha = False, 1.0
-            du = step.reshape(u.shape)
-            trial = self._trial(jm, s0, u + du, taus, problem, lo, hi, mu)
-            if trial[0] <= phi + _ARMIJO * min(dphi, 0.0):
-                accepted = True
-            else:
-                # second-order correction: the rows' values at the trial point, less the
-                # linear part of the step, with the same Jacobian and Hessian
-                c_soc = trial[3] - ju @ step
-                args_soc = (r, grad, ju, c_soc, lo, hi, self.rest - states[-1], states,
-                            self.state_lo, self.state_hi, u.ravel(), self.jerk_max)
-                qp = self.qp_elastic if elastic else self.qp
-                soc = qp.solve(*args_soc, mu=mu if elastic else 0.0, eps=eps)
-                qp_time += soc.time
-                qp_iters += soc.iterations
-                if soc.ok:
-                    t2 = self._trial(jm, s0, u + soc.step.reshape(u.shape), taus, problem, lo,
-                                     hi, mu)
-                    if t2[0] <= phi + _ARMIJO * min(dphi, 0.0):
-                        trial, du, accepted = t2, soc.step.reshape(u.shape), True
-                if not accepted:
-                    for _ in range(_MAX_BACKTRACK):
-                        alpha *= 0.5
-                        trial = self._trial(jm, s0, u + alpha * du, taus, problem, lo, hi, mu)
-                        if trial[0] <= phi + _ARMIJO * alpha * min(dphi, 0.0):
-                            accepted = True
-                            break
+            step_size = float(np.abs(step * np.repeat(grid.h**3, NJ)).max())  # ~[rad]
             if _DEBUG:
-                print(f"it {it} qp {res.status} {res.iterations} el {elastic} bad {bad} "
+                print(f"it {it} qp {res.status} {res.iterations} {res.time * 1e3:.1f} ms "
+                      f"wall {(time.perf_counter() - start) * 1e3:.0f} ms el {elastic} bad {bad} "
                       f"alpha {alpha:.3g} acc {accepted} f {f:.6g} viol {v_max:.3g} "
                       f"g.dz {first_order:.3g} |dz~| {step_size:.2g} mu {mu:.3g} "
                       f"damp {damping:.2g}")
@@ -264,6 +263,59 @@ class SQPSolver:
                            qp_iters, message, convexified)
         lam_out = lam if lam is not None else np.zeros(rows.n_rows)
         return SQPResult(u, states, lam_out, stats)
+
+    def _step(self, args: _QPArgs, eps: float, cap: int, mu: float, jm: JerkMap, s0: np.ndarray,
+              u: np.ndarray, taus: np.ndarray, problem: CatchThrowProblem, lo: np.ndarray,
+              hi: np.ndarray, f: float, v_sum: float) -> _Step:
+        """One QP (elastic if the linearisation is infeasible) and the line search on its step:
+        full step, then one second-order correction, then backtracking."""
+        qp_time, qp_iters = 0.0, 0
+        res = self.qp.solve(*args, eps=eps, max_iter=cap)
+        elastic = False
+        if not res.ok:
+            res = self.qp_elastic.solve(*args, mu=mu, eps=eps, max_iter=cap)
+            elastic = True
+        qp_time += res.time
+        qp_iters += res.iterations
+        if not res.ok:
+            return _Step(None, False, 0.0, mu, np.zeros_like(u), None, elastic, qp_time,
+                         qp_iters, False, res.status)
+        exact = res.iterations < cap or res.status.startswith("polished")
+        step = res.step
+        y_max = max(float(np.abs(res.lam * self.row_scale).max(initial=0.0)),
+                    float(np.abs(res.lam_lin * self.state_scale).max()))
+        mu = max(mu, 1.2 * y_max + 1.0)
+        phi = f + mu * v_sum
+        grad = args[1]
+        lin_left = float(np.abs(res.slack / self.row_scale).sum()) if elastic else 0.0
+        dphi = float(grad @ step) - mu * (v_sum - lin_left)
+        alpha = 1.0
+        du = step.reshape(u.shape)
+        trial = self._trial(jm, s0, u + du, taus, problem, lo, hi, mu)
+        if trial[0] <= phi + _ARMIJO * min(dphi, 0.0):
+            return _Step(res, True, alpha, mu, du, trial, elastic, qp_time, qp_iters, exact,
+                         res.status)
+        # second-order correction: the rows' values at the trial point, less the linear part
+        # of the step, with the same Jacobian and Hessian
+        ju = args[2]
+        args_soc: _QPArgs = (args[0], args[1], args[2], trial[3] - ju @ step, *args[4:])
+        qp = self.qp_elastic if elastic else self.qp
+        soc = qp.solve(*args_soc, mu=mu if elastic else 0.0, eps=eps, max_iter=cap)
+        qp_time += soc.time
+        qp_iters += soc.iterations
+        if soc.ok:
+            t2 = self._trial(jm, s0, u + soc.step.reshape(u.shape), taus, problem, lo, hi, mu)
+            if t2[0] <= phi + _ARMIJO * min(dphi, 0.0):
+                return _Step(res, True, alpha, mu, soc.step.reshape(u.shape), t2, elastic,
+                             qp_time, qp_iters, exact, res.status)
+        for _ in range(_MAX_BACKTRACK):
+            alpha *= 0.5
+            trial = self._trial(jm, s0, u + alpha * du, taus, problem, lo, hi, mu)
+            if trial[0] <= phi + _ARMIJO * alpha * min(dphi, 0.0):
+                return _Step(res, True, alpha, mu, du, trial, elastic, qp_time, qp_iters,
+                             exact, res.status)
+        return _Step(res, False, alpha, mu, du, trial, elastic, qp_time, qp_iters, exact,
+                     res.status)
 
     def _trial(self, jm: JerkMap, s0: np.ndarray, u: np.ndarray, taus: np.ndarray,
                problem: CatchThrowProblem, lo: np.ndarray, hi: np.ndarray,

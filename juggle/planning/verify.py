@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from juggle.model.chain import ChainKinematics
 from juggle.model.dynamics import Dynamics
 from juggle.model.kinematics import Kinematics
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
@@ -49,8 +50,13 @@ class Verification:
 
 
 def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerSettings,
-           kin: Kinematics, dyn: Dynamics, step: float = 0.002) -> Verification:
-    """Check ``traj`` densely against ``problem`` and the limits."""
+           kin: Kinematics, dyn: Dynamics, step: float = 0.002,
+           chain: ChainKinematics | None = None) -> Verification:
+    """Check ``traj`` densely against ``problem`` and the limits, sampled every ``step`` [s]
+    and at every knot. ``chain``: the batched kinematics of the same robot (made from
+    ``kin``'s model if not given)."""
+    if chain is None:
+        chain = ChainKinematics(kin.robot)
     lim = settings.limits
     t = np.unique(np.concatenate([np.arange(traj.t_start, traj.t_end, step), traj.knots]))
     # evaluate inside each interval (knot times sample the interval they start)
@@ -81,23 +87,19 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     # zero at the release (xdd = g there), so it need only stay >= 0 (the ball seated)
     t_last = float(traj.knots[settings.shape.k_release - 1])
     carry = (t >= t_td) & (t < t_to)
-    worst = -np.inf
-    for i in np.flatnonzero(carry):
-        s = kin.state(q[i], qd[i], qdd[i])
-        need = settings.a_min if t[i] <= t_last + 1e-9 else 0.0
-        worst = max(worst, need - float((s.xdd - GRAVITY) @ s.axis))
-    ex["carry"] = float(worst)
     cone = (t > t_to + 1e-6) & (t <= t_to + settings.cone_time + 1e-9)
-    alpha = np.arccos(settings.cos_cone)
-    worst = -np.inf
-    for i in np.flatnonzero(cone):
-        tau = t[i] - t_to
-        ball = rel.x + rel.xd * tau + 0.5 * GRAVITY * tau * tau
-        s = kin.state(q[i], qd[i], qdd[i])
-        d = ball - s.x
-        angle = float(np.arccos(np.clip(d @ s.axis / max(np.linalg.norm(d), 1e-12), -1, 1)))
-        worst = max(worst, angle - alpha)
-    ex["cone"] = float(worst)
+    both = carry | cone
+    m = chain.motion(q[both], qd[both], qdd[both], jacobians=False)
+    in_carry = carry[both]
+    seat = ((m.xdd[in_carry] - GRAVITY) * m.axis[in_carry]).sum(axis=1)
+    need = np.where(t[carry] <= t_last + 1e-9, settings.a_min, 0.0)
+    ex["carry"] = float(np.max(need - seat)) if seat.size else -np.inf
+    tau = (t[cone] - t_to)[:, None]
+    ball = rel.x + rel.xd * tau + 0.5 * GRAVITY * tau * tau
+    d = ball - m.x[~in_carry]
+    cos = (d * m.axis[~in_carry]).sum(axis=1) / np.maximum(np.linalg.norm(d, axis=1), 1e-12)
+    angle = np.arccos(np.clip(cos, -1.0, 1.0))
+    ex["cone"] = float(np.max(angle - np.arccos(settings.cos_cone))) if angle.size else -np.inf
     end = traj.states[-1]
     ex["rest"] = float(max(np.abs(end[:NJ] - settings.rest_q).max(), np.abs(end[NJ:]).max()))
     return Verification(ex, int(t.size))
