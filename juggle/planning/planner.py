@@ -66,6 +66,9 @@ class Plan:
         return x + v * tau + 0.5 * GRAVITY * tau * tau
 
 
+REACH_TOLERANCE = 0.01  # [m]: a catch point the upright funnel cannot get closer to is refused
+
+
 class Planner:
     """Plans catch-and-throw trajectories for one robot and one set of settings."""
 
@@ -97,7 +100,14 @@ class Planner:
             lam0 = warm.multipliers if warm.multipliers.size else None
             cap, is_warm = self.settings.max_iterations_warm, True
         else:
-            u0 = self.fit_jerks(problem, grid, self.initial_states(problem, grid))
+            q_catch = self.catch_pose(problem.catch, self.settings.rest_q)
+            miss = float(np.linalg.norm(self.kin.pose(q_catch).position - problem.catch))
+            if miss > REACH_TOLERANCE:
+                c = problem.catch
+                return self._failed(problem, grid, f"catch point ({c[0]:.3f}, {c[1]:.3f}, "
+                                    f"{c[2]:.3f}) m is out of reach (the funnel gets within "
+                                    f"{miss:.3f} m of it)", start)
+            u0 = self.fit_jerks(problem, grid, self.initial_states(problem, grid, q_catch))
             cap, is_warm = self.settings.max_iterations, False
         res = self.solver.solve(problem, grid, u0, cap, lam0=lam0, warm=is_warm)
         stats = res.stats
@@ -143,11 +153,14 @@ class Planner:
                             ftol=1e-10, max_nfev=200)
         return res.x
 
-    def initial_states(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
+    def initial_states(self, problem: CatchThrowProblem, grid: TimeGrid,
+                       q_catch: np.ndarray | None = None) -> np.ndarray:
         """Knot states (N + 1, 12) of joint-space quintics: start -> catch pose at rest ->
-        release with a throwing speed -> rest configuration at rest."""
+        release with a throwing speed -> rest configuration at rest. ``q_catch``: the catch
+        pose, if already known."""
         s = self.settings
-        q_catch = self.catch_pose(problem.catch, s.rest_q)
+        if q_catch is None:
+            q_catch = self.catch_pose(problem.catch, s.rest_q)
         q_release = self.catch_pose(problem.catch + np.array([0.0, 0.0, 0.1]), q_catch)
         _, _, jac = self.kin.fk_jacobian(q_release)
         x_rel = self.kin.pose(q_release).position

@@ -5,29 +5,30 @@ For a step ``du`` (N * 4,) of the jerks the QP is::
     min  du^T R du / 2 + g^T du                          R: Lagrangian Hessian (convexified)
     s.t. s_N + T_N du = rest                              final rows (12)
          lo_s <= s_k + T_k du <= hi_s,  k = 1 .. N - 1    joint position, speed, acceleration
-         |qd_k + qdd_k h_k / 2| <= v_max, k = 1 .. N - 1   speed between the knots (below)
+         lo_b <= b_k + W_k du <= hi_b, k = 1 .. N - 1     position and speed between knots
          lo_u <= u + du <= hi_u                            jerk limits
          lo <= c + J du <= hi                              nonlinear rows, linearised
 
-The speed inside interval k is a quadratic in time whose Bernstein control points are qd_k,
-``qd_k + qdd_k h_k / 2`` and qd_{k+1}; by the convex-hull property, bounding the middle one as
-well keeps the speed within the limit over the whole interval, not only at the knots (the
-acceleration is linear between knots, the knots bound it). In *elastic* mode the nonlinear
+The rows ``b_k`` are the inner Bernstein control points of each joint's position cubic and speed
+quadratic (:mod:`juggle.planning.hull`): by the convex-hull property, bounding them as well
+keeps position and speed within their limits over the whole interval, not only at the knots
+(the acceleration is linear between knots, the knots bound it). In *elastic* mode the nonlinear
 rows get slacks ``c + J du + p - n``, ``p, n >= 0``, priced at ``mu (p + n)``, so that the QP
 is feasible even where the linearisation is not.
 
 Structure: T_k has a nonzero for every jerk before knot k of the same joint; a nonlinear row
 depending on knot k has one for every jerk before k. That pattern depends on the grid shape
 only: it is built once, the OSQP workspace is set up once, and every later solve only updates
-values (``update(Px=, Ax=, q=, l=, u=)``) and warm starts. Variables are scaled by powers of
-their interval and rows by their typical magnitudes, so that the QP is O(1) for OSQP
+values (``update(Px=, Ax=, q=, l=, u=)``) and warm starts. Variables are scaled by the cost
+Hessian's diagonal and rows by their typical magnitudes, so that the QP is O(1) for OSQP
 (unscaled, OSQP reports this kind of QP infeasible: ``shared/reference/runtime-notes.md``).
 
 OSQP's ADMM converges slowly on this small, dense, ill-conditioned QP (the constraint
 curvature spans many decades), but its *polishing* step solves the QP exactly once the active
 set is known. So a solve first tries the warm path: from the last solution's multipliers, one
-ADMM iteration and a polish; the result is accepted only if it satisfies the QP's optimality
-conditions (:func:`_kkt_ok`). Otherwise ADMM runs to its tolerance, and polishes.
+ADMM iteration and a polish, repeated from each polished point (an active-set iteration
+driven through the polish); a result is accepted only if it satisfies the QP's optimality
+conditions (:func:`_kkt_ok`). Otherwise ADMM runs up to its iteration cap, and polishes.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from juggle.planning import hull
 from juggle.planning.trajectory import NJ, NS
 
 # solved, solved inaccurately, or stopped at the iteration cap (osqp 1.x status values)
@@ -80,11 +82,14 @@ class CondensedQP:
     Args:
         n_intervals: N. last_knot: (m,) for each nonlinear row the last knot it depends on.
         row_scale: (m,) typical magnitude of each nonlinear row. state_scale: (12,) typical
-        magnitude of q, qd, qdd per joint. elastic: with slacks on the nonlinear rows.
+        magnitude of q, qd, qdd per joint. hull_bounds: (lo, hi), (12,) each, of the
+        Bernstein rows; hull_scale: (12,) their magnitudes (:mod:`juggle.planning.hull`).
+        elastic: with slacks on the nonlinear rows.
     """
 
     def __init__(self, n_intervals: int, last_knot: np.ndarray, row_scale: np.ndarray,
-                 state_scale: np.ndarray, elastic: bool) -> None:
+                 state_scale: np.ndarray, hull_bounds: tuple[np.ndarray, np.ndarray],
+                 hull_scale: np.ndarray, elastic: bool) -> None:
         self.n_intervals = n = n_intervals
         self.n = nu = NJ * n
         self.m_nl = m = last_knot.size
@@ -93,12 +98,15 @@ class CondensedQP:
         self.d = np.ones(nu)  # du = d * du~, set per grid (set_grid)
         self.row_scale = row_scale
         self.state_scale = state_scale
-        # rows: final (12) | states at knots 1..N-1 (12 each) | jerks (nu) | nonlinear (m)
+        self.hull_bounds = hull_bounds  # the Bernstein rows' bounds (12,) each (hull.py)
+        self.hull_scale = hull_scale
+        # rows: final (12) | states at knots 1..N-1 (12 each) | Bernstein points at knots
+        #       1..N-1 (12 each) | jerks (nu) | nonlinear (m)
         #       | slack bounds (2m, elastic)
         self.r_final = 0
         self.r_state = NS
         self.r_bulge = NS + NS * (n - 1)
-        self.r_jerk = self.r_bulge + NJ * (n - 1)
+        self.r_jerk = self.r_bulge + hull.N_POINTS * NJ * (n - 1)
         self.r_nl = self.r_jerk + nu
         self.r_slack = self.r_nl + m
         self.n_rows = self.r_slack + (2 * m if elastic else 0)
@@ -117,8 +125,9 @@ class CondensedQP:
                 for j in range(NJ):
                     add(self.r_state + NS * (k - 1) + NJ * o + j, joint_cols[j][:k])
         for k in range(1, n):
-            for j in range(NJ):
-                add(self.r_bulge + NJ * (k - 1) + j, joint_cols[j][:k])
+            for p in range(hull.N_POINTS):
+                for j in range(NJ):
+                    add(self.r_bulge + NS * (k - 1) + NJ * p + j, joint_cols[j][:k])
         for i in range(nu):
             add(self.r_jerk + i, np.array([i]))
         for r in range(m):
@@ -179,12 +188,11 @@ class CondensedQP:
         full = full / scale * d[None, :]
         self.A[self.r_final:self.r_state, :self.n] = full[NS * n:]
         self.A[self.r_state:self.r_bulge, :self.n] = full[NS:NS * n]
-        # middle Bernstein point of the speed: (qd_k + h_k / 2 qdd_k) / v_scale, k = 1 .. N-1
-        hk = h[1:]
-        gb = g[1, 1:n] + 0.5 * hk[:, None] * g[2, 1:n]  # (N - 1, N)
-        bulge = np.einsum("ki,jl->kjil", gb, eye).reshape((n - 1) * NJ, n * NJ)
-        vs = np.tile(self.state_scale[NJ:2 * NJ], n - 1)[:, None]
-        self.A[self.r_bulge:self.r_jerk, :self.n] = bulge / vs * d[None, :]
+        # inner Bernstein points of position and speed at knots 1 .. N - 1 (hull.py)
+        gb = np.einsum("kpo,oki->kpi", hull.weights(h), g[:, 1:n])  # (N - 1, 3, N)
+        bulge = np.einsum("kpi,jl->kpjil", gb, eye).reshape((n - 1) * NS, n * NJ)
+        hs = np.tile(self.hull_scale, n - 1)[:, None]
+        self.A[self.r_bulge:self.r_jerk, :self.n] = bulge / hs * d[None, :]
         self._h = h
 
     def reset(self) -> None:
@@ -218,10 +226,10 @@ class CondensedQP:
         inner = states[1:-1]
         lq[self.r_state:self.r_bulge] = ((state_lo - inner) / ss).ravel()
         uq[self.r_state:self.r_bulge] = ((state_hi - inner) / ss).ravel()
-        mid = speed_midpoints(states, self._h)
-        vs = ss[NJ:2 * NJ]
-        lq[self.r_bulge:self.r_jerk] = ((state_lo[NJ:2 * NJ] - mid) / vs).ravel()
-        uq[self.r_bulge:self.r_jerk] = ((state_hi[NJ:2 * NJ] - mid) / vs).ravel()
+        pts = hull.points(states, self._h)
+        hlo, hhi = self.hull_bounds
+        lq[self.r_bulge:self.r_jerk] = ((hlo - pts) / self.hull_scale).ravel()
+        uq[self.r_bulge:self.r_jerk] = ((hhi - pts) / self.hull_scale).ravel()
         jm = np.tile(jerk_max, self.n_intervals)
         lq[self.r_jerk:self.r_nl] = (-jm - u) / d
         uq[self.r_jerk:self.r_nl] = (jm - u) / d
@@ -324,12 +332,6 @@ class CondensedQP:
                 return res.x, res.y, iters, run_time
             x, y = res.x, res.y
         return None, None, iters, run_time
-
-
-def speed_midpoints(states: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """Middle Bernstein control points ``qd_k + qdd_k h_k / 2`` of the speed in the intervals
-    starting at knots 1 .. N - 1, (N - 1, 4) [rad/s]; states (N + 1, 12), h (N,) [s]."""
-    return states[1:-1, NJ:2 * NJ] + 0.5 * h[1:, None] * states[1:-1, 2 * NJ:]
 
 
 def _kkt_ok(ax: np.ndarray, rows: np.ndarray, cols: np.ndarray, n_rows: int, x: np.ndarray,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from juggle.model.robot import RobotModel
+from juggle.planning import hull
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import (
     Q_MARGIN,
@@ -165,9 +166,11 @@ class ReferenceSolver:
                      + (h**3 / 3 + lam * h) * ca.sumsqr(u[:, k]))
         rest = np.concatenate([st.rest_q, np.zeros(2 * NJ)])
         add(s[:, n], rest, rest)
-        vmax = SPEED_MARGIN * lim.qd_max
-        for k in range(1, n):  # the speed's middle Bernstein point in each interval
-            add(s[NJ:2 * NJ, k] + 0.5 * p_h[k] * s[2 * NJ:, k], -vmax, vmax)
+        hull_lo, hull_hi = hull.bounds(lim, SPEED_MARGIN)
+        for k in range(1, n):  # inner Bernstein points of position and speed (hull.py)
+            q, qd, qdd = s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k]
+            add(ca.vertcat(q + p_h[k] / 3 * qd, q - p_h[k - 1] / 3 * qd, qd + p_h[k] / 2 * qdd),
+                hull_lo, hull_hi)
 
         def motion(k: int):
             return self.model.motion(s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k])
@@ -220,7 +223,7 @@ class ReferenceSolver:
     def constraints(self, z: np.ndarray, problem: CatchThrowProblem,
                     grid: TimeGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The constraint values g(z) and their bounds (lbg, ubg), in the NLP's row order:
-        init, continuity, final, speed, catch, carry, release, cone, torque."""
+        init, continuity, final, hull, catch, carry, release, cone, torque."""
         return (np.array(self._g(z, self._params(problem, grid))).ravel(), self._lbg,
                 self._ubg)
 

@@ -32,11 +32,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from juggle.planning import hull
 from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows, TaskValues
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
-from juggle.planning.qp import CondensedQP, QPResult, speed_midpoints
+from juggle.planning.qp import CondensedQP, QPResult
 from juggle.planning.trajectory import NJ
 
 CONVERGED = "converged"
@@ -124,8 +125,12 @@ class SQPSolver:
         self.jerk_max = lim.qddd_max
         self.row_scale = rows.scale()
         last = rows.last_knot()
-        self.qp = CondensedQP(n, last, self.row_scale, self.state_scale, False)
-        self.qp_elastic = CondensedQP(n, last, self.row_scale, self.state_scale, True)
+        self.hull_bounds = hull.bounds(lim, SPEED_MARGIN)
+        self.hull_scale = hull.scale(lim)
+        self.qp = CondensedQP(n, last, self.row_scale, self.state_scale, self.hull_bounds,
+                              self.hull_scale, False)
+        self.qp_elastic = CondensedQP(n, last, self.row_scale, self.state_scale,
+                                      self.hull_bounds, self.hull_scale, True)
         self.rest = np.concatenate([settings.rest_q, np.zeros(2 * NJ)])
         self._h = np.ones(n)
 
@@ -137,9 +142,10 @@ class SQPSolver:
         fin = np.abs(states[-1] - self.rest)
         inner = states[1:-1]
         box = np.maximum(self.state_lo - inner, 0.0) + np.maximum(inner - self.state_hi, 0.0)
-        mid = np.abs(speed_midpoints(states, self._h)) - self.state_hi[NJ:2 * NJ]
-        box = np.hstack([box, np.maximum(mid, 0.0)])
-        scale = np.concatenate([self.state_scale, self.state_scale[NJ:2 * NJ]])
+        pts = hull.points(states, self._h)
+        hlo, hhi = self.hull_bounds
+        box = np.hstack([box, np.maximum(hlo - pts, 0.0) + np.maximum(pts - hhi, 0.0)])
+        scale = np.concatenate([self.state_scale, self.hull_scale])
         jerk = np.maximum(np.abs(u) - self.jerk_max, 0.0)
         scaled = (float((nl / self.row_scale).sum()) + float((fin / self.state_scale).sum())
                   + float((box / scale).sum()) + float((jerk / self.jerk_max).sum()))
@@ -228,7 +234,9 @@ class SQPSolver:
                     break
             res, accepted, alpha = step_try.res, step_try.accepted, step_try.alpha
             if res is None:
-                status, message = FAILED, f"QP {step_try.qp_status} at iteration {it}"
+                status, message = FAILED, (f"no QP step at iteration {it} (OSQP: "
+                                           f"{step_try.qp_status}) with the violation still "
+                                           f"{v_max:.3g}: likely infeasible")
                 break
             mu, du, elastic = step_try.mu, step_try.du, step_try.elastic
             step = res.step
@@ -241,7 +249,8 @@ class SQPSolver:
                       f"g.dz {first_order:.3g} |dz~| {step_size:.2g} mu {mu:.3g} "
                       f"damp {damping:.2g}")
             if not accepted:
-                status, message = FAILED, "no acceptable step (line search)"
+                status, message = FAILED, (f"no acceptable step at iteration {it} (line "
+                                           f"search) with the violation still {v_max:.3g}")
                 break
             # short steps: the quadratic model is poor here; damp the next ones (a trust region
             # in Levenberg-Marquardt form), and relax the damping again after full steps

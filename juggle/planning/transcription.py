@@ -14,8 +14,10 @@ continuity 12 N     s_{k+1} = A(h_k) s_k + B(h_k) u_k (exact integration: linear
 final      12       s_N = (rest_q, 0, 0)
 box        bounds   joint position (0.005 rad inside), speed (98.5 %) and acceleration
                     limits at knots 1 .. N - 1, jerk limits on every interval
-speed      4 (N-1)  |qd_k + qdd_k h_k / 2| <= 98.5 % of the limit, k = 1 .. N - 1: with the
-                    knots, the speed's Bernstein points, so the limit holds between knots
+hull       12 (N-1) the inner Bernstein points of each joint's position (within the limits)
+                    and speed (98.5 % of the limit) at knots 1 .. N - 1
+                    (:mod:`juggle.planning.hull`): with the knots, the limits hold between
+                    the knots too
 task       m        the nonlinear rows of :mod:`juggle.planning.constraints`
 ========== ======== =========================================================================
 
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from juggle.planning import hull
 from juggle.planning.constraints import TaskRows
 from juggle.planning.grid import GridShape, TimeGrid
 from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
@@ -88,9 +91,10 @@ class Transcription:
         out["final"] = float(np.abs(states[-1] - rest).max())
         lo, hi = self.variable_bounds()
         out["box"] = float(np.max(np.maximum(lo - z, 0.0) + np.maximum(z - hi, 0.0)))
-        vmax = SPEED_MARGIN * self.settings.limits.qd_max
-        mid = states[1:-1, NJ:2 * NJ] + 0.5 * grid.h[1:, None] * states[1:-1, 2 * NJ:]
-        out["speed"] = float(np.max(np.abs(mid) - vmax, initial=0.0).clip(min=0.0))
+        pts = hull.points(states, grid.h)
+        hlo, hhi = hull.bounds(self.settings.limits, SPEED_MARGIN)
+        out["hull"] = float(np.max(np.maximum(hlo - pts, 0.0) + np.maximum(pts - hhi, 0.0),
+                                   initial=0.0))
         taus = grid.knots[list(self.shape.cone_knots)] - grid.knots[self.shape.k_release]
         c = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
         rlo, rhi = self.rows.bounds(problem)

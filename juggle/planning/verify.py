@@ -23,6 +23,16 @@ from juggle.tracking.ballistics import GRAVITY
 HARD = ("position", "speed", "acceleration", "jerk", "torque")
 # Relative slack on the hard limits in the dense check (the knots keep 1.5 % of margin).
 _SLACK = 1e-3
+# Tolerances of the task constraints in the dense check (their units, see Verification).
+# The optimiser holds them at the knots to its tolerance (1e-6); between the knots the carry
+# and cone rows may dip a little: the carry by a few percent of a_min, the ball's direction by
+# under a degree (measured over random instances, tests/planning/test_planner.py).
+TASK_TOLERANCE = {
+    "catch_position": 1e-4, "catch_velocity": 1e-3, "catch_acceleration": 1e-2,
+    "release_acceleration": 1e-2, "release_target": 1e-3, "carry": 0.15, "cone": 0.02,
+    "rest": 1e-4,
+}
+_APART = 1e-9  # [m]: ball and funnel origin closer than this have no direction (round-off)
 
 
 @dataclass(frozen=True)
@@ -42,6 +52,11 @@ class Verification:
     def ok(self) -> bool:
         """No hard limit is exceeded beyond the check's slack."""
         return all(self.excess[k] <= _SLACK for k in HARD)
+
+    @property
+    def task_ok(self) -> bool:
+        """Every task constraint holds within :data:`TASK_TOLERANCE`."""
+        return all(self.excess[k] <= tol for k, tol in TASK_TOLERANCE.items())
 
     def worst(self) -> str:
         """The worst hard-limit excess, as text."""
@@ -97,7 +112,9 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     tau = (t[cone] - t_to)[:, None]
     ball = rel.x + rel.xd * tau + 0.5 * GRAVITY * tau * tau
     d = ball - m.x[~in_carry]
-    cos = (d * m.axis[~in_carry]).sum(axis=1) / np.maximum(np.linalg.norm(d, axis=1), 1e-12)
+    dist = np.linalg.norm(d, axis=1)
+    apart = dist > _APART  # closer, the direction from the funnel to the ball is round-off
+    cos = (d[apart] * m.axis[~in_carry][apart]).sum(axis=1) / dist[apart]
     angle = np.arccos(np.clip(cos, -1.0, 1.0))
     ex["cone"] = float(np.max(angle - np.arccos(settings.cos_cone))) if angle.size else -np.inf
     end = traj.states[-1]

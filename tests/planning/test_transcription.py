@@ -37,7 +37,7 @@ def test_reference_rows_equal_ours(robot, planner, rng):
     ref = ReferenceSolver(robot, planner.settings, expand=False)
     g, lbg, ubg = ref.constraints(z, pr, grid)
     n = grid.h.size
-    linear = 12 * (n + 2) + 4 * (n - 1)  # init, continuity, final, speed
+    linear = 12 * (n + 2) + 12 * (n - 1)  # init, continuity, final, hull
     np.testing.assert_allclose(g[:12 * (n + 1)], 0.0, atol=1e-9)
     rows = planner.rows
     taus = grid.knots[list(planner.settings.shape.cone_knots)] - grid.t_release
