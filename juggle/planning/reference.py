@@ -210,7 +210,7 @@ class ReferenceSolver:
         self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
         gexpr = ca.vertcat(*g)
         nlp = {"x": zvar, "p": par, "f": cost, "g": gexpr}
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
+        opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": tol,
                 "ipopt.max_iter": max_iter, "ipopt.constr_viol_tol": 1e-9,
                 "ipopt.linear_solver": "mumps", "expand": expand}
         self._solver = ca.nlpsol("ref", "ipopt", nlp, opts)

@@ -15,9 +15,13 @@ every iterate keeps the start state and the continuity rows. Each iteration:
    small iteration cap (``ADMM_CAP``; OSQP's polish on the active set usually makes the step
    exact anyway), and a large one (``ADMM_RETRY_CAP``) only when the line search rejects the
    capped step;
-4. globalises with a backtracking line search on the l1 merit ``f + mu * sum(violation /
-   scale)``, with one second-order correction when the full step is rejected (against the
-   Maratos effect); mu stays above the multipliers.
+4. globalises with Wachter and Biegler's filter line search (IPOPT's): a trial point is
+   accepted if it sufficiently reduces the cost or the scaled violation ``sum(violation /
+   scale)`` and is not dominated by an earlier iterate in the filter (near feasibility, an
+   Armijo decrease of the cost); one second-order correction when the full step is rejected
+   (against the Maratos effect), then backtracking. (An l1 merit ``f + mu * violation`` with
+   mu above the multipliers rejected most full steps along the curved constraint manifold
+   here, and the solver crawled.)
 
 It stops ``converged`` when the largest constraint violation is at most ``tolerance`` (physical
 units of each row: m, m/s, m/s^2, N m, rad) and the QP predicts a cost change below
@@ -49,6 +53,9 @@ _ARMIJO = 1e-4
 _MAX_BACKTRACK = 8
 _DEBUG = False
 STEP_TOLERANCE = 1e-3  # [rad]: the last full step moves no knot by more (scaled jerk steps)
+MERIT_CONE_FLOOR = 1e-5  # [m]
+NEGATIVE_CURVATURE_SCALE = 0.01  # what is left of a negative eigenvalue's size (_convexify)
+_GAMMA_TH, _GAMMA_F, _S_F, _S_TH, _DELTA = 1e-5, 1e-5, 2.3, 1.1, 1.0  # IPOPT's defaults
 ADMM_CAP = 100  # ADMM iterations per QP (polishing usually finishes the job)
 ADMM_RETRY_CAP = 5000  # ... and when the line search rejected the capped step
 
@@ -101,7 +108,7 @@ class _Step:
     alpha: float
     mu: float
     du: np.ndarray
-    trial: tuple[float, float, float, np.ndarray] | None
+    trial: tuple[float, float, np.ndarray] | None
     elastic: bool
     qp_time: float
     qp_iterations: int
@@ -124,6 +131,12 @@ class SQPSolver:
                                         lim.qdd_max])
         self.jerk_max = lim.qddd_max
         self.row_scale = rows.scale()
+        # the merit function's weights: the QP's row scale, but the cone rows at the first
+        # window knots (a ball micrometres from the funnel) no tighter than MERIT_CONE_FLOOR;
+        # at their own scale, their second-order change rejects nearly every full step
+        self.merit_scale = self.row_scale.copy()
+        cone = rows.rows.cone
+        self.merit_scale[cone] = np.maximum(self.merit_scale[cone], MERIT_CONE_FLOOR)
         last = rows.last_knot()
         self.hull_bounds = hull.bounds(lim, SPEED_MARGIN)
         self.hull_scale = hull.scale(lim)
@@ -147,7 +160,7 @@ class SQPSolver:
         box = np.hstack([box, np.maximum(hlo - pts, 0.0) + np.maximum(pts - hhi, 0.0)])
         scale = np.concatenate([self.state_scale, self.hull_scale])
         jerk = np.maximum(np.abs(u) - self.jerk_max, 0.0)
-        scaled = (float((nl / self.row_scale).sum()) + float((fin / self.state_scale).sum())
+        scaled = (float((nl / self.merit_scale).sum()) + float((fin / self.state_scale).sum())
                   + float((box / scale).sum()) + float((jerk / self.jerk_max).sum()))
         phys = max(float(nl.max(initial=0.0)), float(fin.max()), float(box.max(initial=0.0)),
                    float(jerk.max(initial=0.0)))
@@ -161,11 +174,14 @@ class SQPSolver:
 
     def _convexify(self, r: np.ndarray) -> tuple[np.ndarray, int]:
         """A positive definite Hessian for the QP, in the QP's scaled variables: ``r`` itself
-        if it is (Cholesky test), else with its negative eigenvalues reflected (``|w|``,
-        floored at 1e-8 of the largest), a saddle-free Newton step. (Augmenting with the
-        equality rows and shifting, IPOPT's inertia correction, was tried: here it rarely
-        gave a definite matrix without distorting the step more.) Returns (Hessian, number
-        of eigenvalues reflected)."""
+        if it is (Cholesky test), else with each negative eigenvalue w replaced by
+        ``NEGATIVE_CURVATURE_SCALE * |w|`` (floored at 1e-8 of the largest): the QP then
+        sees a little curvature along directions where the Lagrangian curves down and takes
+        long steps there, which the filter line search checks. (Reflecting, ``|w|``, made
+        those steps so short that the solver crawled along curved valleys: on 12 random
+        instances the median solve took twice as long. Augmenting with the equality rows and
+        shifting, IPOPT's inertia correction, rarely gave a definite matrix without
+        distorting the step more.) Returns (Hessian, number of eigenvalues replaced)."""
         d = self.qp.d
         rs = r * d[:, None] * d[None, :]
         rs = 0.5 * (rs + rs.T)
@@ -174,7 +190,7 @@ class SQPSolver:
         w, v = np.linalg.eigh(rs)
         floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
         bad = int((w < floor).sum())
-        w = np.maximum(np.abs(w), floor)
+        w = np.where(w < floor, np.maximum(NEGATIVE_CURVATURE_SCALE * np.abs(w), floor), w)
         fixed = (v * w) @ v.T
         return fixed / d[:, None] / d[None, :], bad
 
@@ -199,13 +215,16 @@ class SQPSolver:
         lo, hi = rows.bounds(problem)
         u = np.array(u0, dtype=float)
         lam = lam0
-        mu = _MU0 if lam0 is None else max(_MU0, 1.2 * float(np.abs(lam0 * self.row_scale)
+        mu = _MU0 if lam0 is None else max(_MU0, 1.2 * float(np.abs(lam0 * self.merit_scale)
                                                              .max(initial=0.0)))
         states = jm.states(s0, u)
         vals = rows.evaluate(states[rows.knots], taus, problem, order=2 if lam is not None else 1,
                              lam=lam)
         f = jm.cost(s0, u)
         v_sum, v_max = self._violations(states, u, vals.c, lo, hi)
+        self._filter: list[tuple[float, float]] = []
+        self._theta_max = 1e4 * max(1.0, v_sum)
+        self._theta_min = 1e-4 * max(1.0, v_sum)
         qp_time, qp_iters, convexified = 0.0, 0, 0
         status, message, it = ITERATION_CAP, "", 0
         damping = 0.0  # Levenberg-Marquardt weight, relative to the Hessian's diagonal
@@ -291,50 +310,71 @@ class SQPSolver:
                          qp_iters, False, res.status)
         exact = res.iterations < cap or res.status.startswith("polished")
         step = res.step
-        y_max = max(float(np.abs(res.lam * self.row_scale).max(initial=0.0)),
+        y_max = max(float(np.abs(res.lam * self.merit_scale).max(initial=0.0)),
                     float(np.abs(res.lam_lin * self.state_scale).max()))
-        mu = max(mu, 1.2 * y_max + 1.0)
-        phi = f + mu * v_sum
+        mu = max(mu, 1.2 * y_max + 1.0)  # the elastic QP's price of a slack
         grad = args[1]
-        lin_left = float(np.abs(res.slack / self.row_scale).sum()) if elastic else 0.0
-        dphi = float(grad @ step) - mu * (v_sum - lin_left)
         alpha = 1.0
         du = step.reshape(u.shape)
-        trial = self._trial(jm, s0, u + du, taus, problem, lo, hi, mu)
-        if trial[0] <= phi + _ARMIJO * min(dphi, 0.0):
+        gd = float(grad @ step)
+
+        def ok(t: tuple[float, float, np.ndarray], a: float) -> bool:
+            return self._filter_accepts(f, v_sum, t[0], t[1], a, gd)
+
+        trial = self._trial(jm, s0, u + du, taus, problem, lo, hi)
+        if ok(trial, 1.0):
             return _Step(res, True, alpha, mu, du, trial, elastic, qp_time, qp_iters, exact,
                          res.status)
         # second-order correction: the rows' values at the trial point, less the linear part
         # of the step, with the same Jacobian and Hessian
         ju = args[2]
-        args_soc: _QPArgs = (args[0], args[1], args[2], trial[3] - ju @ step, *args[4:])
+        args_soc: _QPArgs = (args[0], args[1], args[2], trial[2] - ju @ step, *args[4:])
         qp = self.qp_elastic if elastic else self.qp
         soc = qp.solve(*args_soc, mu=mu if elastic else 0.0, eps=eps, max_iter=cap)
         qp_time += soc.time
         qp_iters += soc.iterations
         if soc.ok:
-            t2 = self._trial(jm, s0, u + soc.step.reshape(u.shape), taus, problem, lo, hi, mu)
-            if t2[0] <= phi + _ARMIJO * min(dphi, 0.0):
+            t2 = self._trial(jm, s0, u + soc.step.reshape(u.shape), taus, problem, lo, hi)
+            if ok(t2, 1.0):
                 return _Step(res, True, alpha, mu, soc.step.reshape(u.shape), t2, elastic,
                              qp_time, qp_iters, exact, res.status)
         for _ in range(_MAX_BACKTRACK):
             alpha *= 0.5
-            trial = self._trial(jm, s0, u + alpha * du, taus, problem, lo, hi, mu)
-            if trial[0] <= phi + _ARMIJO * alpha * min(dphi, 0.0):
+            trial = self._trial(jm, s0, u + alpha * du, taus, problem, lo, hi)
+            if ok(trial, alpha):
                 return _Step(res, True, alpha, mu, du, trial, elastic, qp_time, qp_iters,
                              exact, res.status)
         return _Step(res, False, alpha, mu, du, trial, elastic, qp_time, qp_iters, exact,
                      res.status)
 
+    def _filter_accepts(self, f: float, theta: float, f_t: float, theta_t: float,
+                        alpha: float, gd: float) -> bool:
+        """Wachter and Biegler's filter test (IPOPT's line search) for a trial point with cost
+        ``f_t`` and scaled violation ``theta_t``, reached with step ``alpha`` from ``(f,
+        theta)``; ``gd``: the full step's first-order cost change. Records the iterate in the
+        filter when the step is accepted for its violation decrease."""
+        if theta_t > self._theta_max:
+            return False
+        for th_j, f_j in self._filter:
+            if theta_t >= th_j and f_t >= f_j:
+                return False
+        if gd < 0.0 and alpha * (-gd) ** _S_F > _DELTA * theta ** _S_TH and (
+                theta <= self._theta_min):
+            return f_t <= f + _ARMIJO * alpha * gd  # an f-step: Armijo on the cost alone
+        if theta_t <= (1.0 - _GAMMA_TH) * theta or f_t <= f - _GAMMA_F * theta:
+            self._filter.append(((1.0 - _GAMMA_TH) * theta, f - _GAMMA_F * theta))
+            return True
+        return False
+
     def _trial(self, jm: JerkMap, s0: np.ndarray, u: np.ndarray, taus: np.ndarray,
-               problem: CatchThrowProblem, lo: np.ndarray, hi: np.ndarray,
-               mu: float) -> tuple[float, float, float, np.ndarray]:
-        """(merit, scaled violation, cost, row values) at the jerks ``u``."""
+               problem: CatchThrowProblem, lo: np.ndarray,
+               hi: np.ndarray) -> tuple[float, float, np.ndarray]:
+        """(cost, scaled violation, row values) at the jerks ``u``."""
         states = jm.states(s0, u)
         c = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
         v_sum, _ = self._violations(states, u, c, lo, hi)
         f = jm.cost(s0, u)
-        return f + mu * v_sum, v_sum, f, c
+        return f, v_sum, c
 
 
 def _is_pd(m: np.ndarray) -> bool:
