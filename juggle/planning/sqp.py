@@ -146,6 +146,7 @@ class SQPSolver:
                                       self.hull_bounds, self.hull_scale, True)
         self.rest = np.concatenate([settings.rest_q, np.zeros(2 * NJ)])
         self._h = np.ones(n)
+        self._elastic_grid: tuple[JerkMap, bool] | None = None
 
     # ------------------------------------------------------------------ pieces
     def _violations(self, states: np.ndarray, u: np.ndarray, c: np.ndarray, lo: np.ndarray,
@@ -204,10 +205,10 @@ class SQPSolver:
         start = time.perf_counter()
         jm = JerkMap(grid, st.jerk_weight)
         self._h = grid.h
-        for qp in (self.qp, self.qp_elastic):
-            qp.set_grid(jm.G, grid.h, np.diag(jm.hessian()))
-            if not warm:
-                qp.reset()
+        self.qp.set_grid(jm.G, grid.h, np.diag(jm.hessian()))
+        if not warm:
+            self.qp.reset()
+        self._elastic_grid = (jm, warm)  # set on the elastic QP only when it is needed
         tk = jm.sensitivity(rows.knots)
         s0 = problem.start_state
         shape = st.shape
@@ -280,13 +281,15 @@ class SQPSolver:
             u = u + alpha * du
             lam = res.lam if lam is None else lam + alpha * (res.lam - lam)
             states = jm.states(s0, u)
-            vals = rows.evaluate(states[rows.knots], taus, problem, order=2, lam=lam)
-            f = jm.cost(s0, u)
-            v_sum, v_max = self._violations(states, u, vals.c, lo, hi)
+            assert step_try.trial is not None  # the rows at the accepted point
+            f, _, c_new = step_try.trial
+            v_sum, v_max = self._violations(states, u, c_new, lo, hi)
             if (v_max <= st.tolerance and alpha == 1.0 and step_size <= STEP_TOLERANCE
                     and abs(first_order) <= st.optimality_tolerance * max(1.0, f)):
                 status = CONVERGED
                 break
+            if it < max_iterations:  # derivatives for the next iteration
+                vals = rows.evaluate(states[rows.knots], taus, problem, order=2, lam=lam)
         stats = SolveStats(status, it, qp_time, time.perf_counter() - start, v_max, f,
                            qp_iters, message, convexified)
         lam_out = lam if lam is not None else np.zeros(rows.n_rows)
@@ -301,7 +304,7 @@ class SQPSolver:
         res = self.qp.solve(*args, eps=eps, max_iter=cap)
         elastic = False
         if not res.ok:
-            res = self.qp_elastic.solve(*args, mu=mu, eps=eps, max_iter=cap)
+            res = self._elastic().solve(*args, mu=mu, eps=eps, max_iter=cap)
             elastic = True
         qp_time += res.time
         qp_iters += res.iterations
@@ -346,6 +349,16 @@ class SQPSolver:
                              exact, res.status)
         return _Step(res, False, alpha, mu, du, trial, elastic, qp_time, qp_iters, exact,
                      res.status)
+
+    def _elastic(self) -> CondensedQP:
+        """The elastic QP, on the current grid."""
+        if self._elastic_grid is not None:
+            jm, warm = self._elastic_grid
+            self.qp_elastic.set_grid(jm.G, jm.grid.h, np.diag(jm.hessian()))
+            if not warm:
+                self.qp_elastic.reset()
+            self._elastic_grid = None
+        return self.qp_elastic
 
     def _filter_accepts(self, f: float, theta: float, f_t: float, theta_t: float,
                         alpha: float, gd: float) -> bool:
