@@ -62,9 +62,13 @@ class DragTable:
         object.__setattr__(self, "_tl", self.tau.tolist())
         object.__setattr__(self, "_dpl", self.dp.tolist())
         object.__setattr__(self, "_dvl", self.dv.tolist())
-        h = np.diff(self.tau)
-        uniform = h.size > 0 and bool(np.allclose(h, h[0], rtol=1e-9, atol=1e-12))
-        object.__setattr__(self, "_inv_step", 1.0 / float(h[0]) if uniform else 0.0)
+        g = self._tl  # type: ignore[attr-defined]
+        uniform = False
+        if len(g) > 1:  # a regular grid (the flight fit's): spacing equal to rounding
+            h0 = g[1] - g[0]
+            h = np.diff(self.tau)
+            uniform = h0 > 0.0 and float(h.max() - h.min()) <= 1e-9 * h0 + 1e-12
+        object.__setattr__(self, "_inv_step", 1.0 / (g[1] - g[0]) if uniform else 0.0)
 
     def _locate(self, tau: float) -> tuple[int, float]:
         g = self._tl  # type: ignore[attr-defined]
@@ -219,14 +223,20 @@ def drag_step(tau: np.ndarray, v0: np.ndarray, dv: np.ndarray, k: float
     return dp, new
 
 
-def drag_grid(tau: np.ndarray, v0z: float, p0z: float, plane_z: float | None) -> np.ndarray:
-    """Sample times ``tau`` followed by a regular grid up to shortly after the flight crosses
-    ``plane_z`` (or ``HORIZON`` past the last sample if it never does or no plane is given)."""
-    horizon = HORIZON
+def drag_horizon(last: float, v0z: float, p0z: float, plane_z: float | None) -> float:
+    """How far past the last sample time ``last`` [s] the drag model must reach [s]: to
+    shortly after the flight crosses ``plane_z``, or ``HORIZON`` if it never does or no plane
+    is given."""
     if plane_z is not None:
         disc = v0z * v0z + 2.0 * G * (p0z - plane_z)
         if disc > 0.0:
-            horizon = max((v0z + math.sqrt(disc)) / G - float(tau[-1]), 0.0) + 0.1
+            return max((v0z + math.sqrt(disc)) / G - last, 0.0) + 0.1
+    return HORIZON
+
+
+def drag_grid(tau: np.ndarray, v0z: float, p0z: float, plane_z: float | None) -> np.ndarray:
+    """Sample times ``tau`` followed by a regular grid up to :func:`drag_horizon`."""
+    horizon = drag_horizon(float(tau[-1]), v0z, p0z, plane_z)
     extra = float(tau[-1]) + GRID_STEP * np.arange(1, math.ceil(horizon / GRID_STEP) + 1)
     return np.concatenate([tau, extra])
 

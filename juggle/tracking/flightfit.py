@@ -21,7 +21,7 @@ from juggle.tracking.ballistics import (
     G,
     Touchdown,
     crossing,
-    drag_grid,
+    drag_horizon,
     drag_step,
 )
 
@@ -158,7 +158,9 @@ class FlightFit:
         assert fit is not None
         tau = np.array(self._tau[self._start:])
         n = tau.size
-        need = drag_grid(tau[-1:], float(fit.v0[2]), float(fit.p0[2]), self.plane_z)[-1]
+        last = self._tau[-1]
+        need = last + GRID_STEP * math.ceil(
+            drag_horizon(last, float(fit.v0[2]), float(fit.p0[2]), self.plane_z) / GRID_STEP)
         table = self._table
         if table is None or table.tau[-1] < need - 0.5 * GRID_STEP or table.tau[0] > tau[0]:
             # a regular grid from a step at or before the first sample (O(1) lookups)
@@ -174,7 +176,11 @@ class FlightFit:
         self._table = DragTable(grid, dp, dv)
         base = np.array(self._x[self._start:])
         base[:, 2] += 0.5 * G * tau * tau
-        y = base - np.stack([np.interp(tau, grid, dp[:, i]) for i in range(3)], axis=1)
+        # the grid is regular: each sample's cell and weight at once, for all three axes
+        f = np.clip((tau - grid[0]) / (grid[1] - grid[0]), 0.0, grid.size - 1.0)
+        i = np.minimum(f.astype(int), grid.size - 2)
+        w = (f - i)[:, None]
+        y = base - (dp[i] + w * (dp[i + 1] - dp[i]))
         self._y[self._start:] = y.tolist()
         sy, sty = y.sum(axis=0).tolist(), (tau @ y).tolist()
         self._sums = [float(n), float(tau.sum()), float(tau @ tau), *sy, *sty]

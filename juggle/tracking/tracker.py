@@ -188,8 +188,8 @@ class Tracker:
     def _accept(self, t: object, markers: object) -> np.ndarray | None:
         if not _finite(t) or (self._t is not None and float(t) <= self._t):  # type: ignore[arg-type]
             return None
-        try:
-            z = np.asarray(markers, dtype=float)
+        try:  # a copy: the caller may reuse its buffer for the next frame
+            z = np.array(markers, dtype=float)
         except (TypeError, ValueError):
             return None
         if z.size == 0:
@@ -518,8 +518,12 @@ def _finite(x: object) -> bool:
 def _vector3(x: object) -> np.ndarray | None:
     if x is None:
         return None
+    # a copy: the caller may reuse its buffer (a shared-memory slot) for the next frame
+    if type(x) is np.ndarray and x.shape == (3,) and x.dtype == np.float64:  # the usual case
+        a, b, c = x.tolist()
+        return x.copy() if math.isfinite(a + b + c) else None
     try:
-        v = np.asarray(x, dtype=float).reshape(3)
+        v = np.array(x, dtype=float).reshape(3)
     except (TypeError, ValueError):
         return None
     return v if np.isfinite(v).all() else None

@@ -235,3 +235,25 @@ def test_a_ball_landing_in_a_hand_that_holds_another_keeps_both_identities(rng):
         assert swaps == [] and tracker.stats.tracks_confirmed == 2
         final = {b.id: b.phase for b in outputs[-1].balls}
         assert set(final.values()) == {Phase.HELD_BY_HUMAN}
+
+
+def test_reused_input_buffers_give_the_same_result():
+    """The live process hands in views of shared memory that the next frame overwrites: the
+    tracker must not keep references to its inputs."""
+    rng = np.random.default_rng(21)
+    scene = cascade(CFG, rng, 2, cycles=2, rate_hz=100.0, k=CFG.balls.drag_k)
+    fr = frames(scene, rng, CFG.mocap.noise_std, dropout=0.02, ghosts=0.05)
+    fresh, reused = Tracker.from_config(CFG), Tracker.from_config(CFG)
+    markers = np.empty((8, 3))
+    funnel = np.empty(3)
+    for i, (t, z) in enumerate(fr):
+        a = fresh.step(t, z.copy(), scene.funnel[i].copy())
+        markers[:len(z)] = z
+        funnel[:] = scene.funnel[i]
+        b = reused.step(t, markers[:len(z)], funnel)
+        markers[:] = np.nan  # the buffer changes before the tracker is called again
+        funnel[:] = np.nan
+        assert [s.id for s in a.balls] == [s.id for s in b.balls]
+        for sa, sb in zip(a.balls, b.balls, strict=True):
+            assert sa.phase is sb.phase
+            np.testing.assert_array_equal(sa.position, sb.position)
