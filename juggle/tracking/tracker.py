@@ -478,9 +478,10 @@ class Tracker:
                 track.touchdown = None
         f = track.filter
         v0, v1, v2 = f.p00
-        return BallState(track.id, track.phase, track.phase_since, f.flight, np.array(f.p),
-                         np.array(f.v), np.array([math.sqrt(v0), math.sqrt(v1), math.sqrt(v2)]),
-                         track.last_seen, track.touchdown)
+        # one array, three views: position, velocity, position std
+        a = np.array([*f.p, *f.v, math.sqrt(v0), math.sqrt(v1), math.sqrt(v2)])
+        return BallState(track.id, track.phase, track.phase_since, f.flight, a[0:3], a[3:6],
+                         a[6:9], track.last_seen, track.touchdown)
 
 
 def _row_minima(cost: list[list[float]]) -> list[tuple[int, int]] | None:
