@@ -5,9 +5,12 @@ Panels over time, with the catch t_TD and the release t_TO marked:
 1. joint angles q [rad] with their limits;
 2. joint speeds qd as a fraction of the speed limits;
 3. funnel height z [m] (with the catch plane) and funnel speed |xd| [m/s];
-4. carry margin ``(xdd - g) . e_h - a_min`` [m/s^2] over the carry (>= 0: the ball stays seated);
-5. cone margin ``alpha - angle(ball - funnel, e_h)`` [deg] in the release window (>= 0: the
-   ball leaves cleanly), and the torque use ``max |tau| / tau_max`` over carry and release.
+4. carry margin ``(xdd - g) . e_h - need`` [m/s^2] over the carry (>= 0: the ball stays
+   seated; ``need`` is a_min up to the last carry knot, then 0, where the specific force falls
+   to zero at the release as the dense check has it), and the torque use
+   ``max |tau| / tau_max`` over carry and release window;
+5. cone margin ``alpha - angle(ball - funnel, e_h)`` [deg] over the release window, against
+   the time after the release [ms] (>= 0: the ball leaves cleanly).
 """
 
 from __future__ import annotations
@@ -41,10 +44,12 @@ def plan_series(plan: Plan, settings: PlannerSettings, kin: Kinematics, dyn: Dyn
     alpha = np.degrees(np.arccos(settings.cos_cone))
     assert plan.release is not None
     x0, v0 = plan.release
+    t_last = float(traj.knots[settings.shape.k_release - 1])  # the last carry knot
     for i, ti in enumerate(t):
         s = states[i]
         if t_td <= ti < t_to:
-            carry[i] = float((s.xdd - GRAVITY) @ s.axis) - settings.a_min
+            need = settings.a_min if ti <= t_last + 1e-9 else 0.0
+            carry[i] = float((s.xdd - GRAVITY) @ s.axis) - need
         if t_to < ti <= t_to + settings.cone_time + 1e-9:
             tau = ti - t_to
             d = x0 + v0 * tau + 0.5 * GRAVITY * tau * tau - s.x
@@ -71,7 +76,9 @@ def plot_plan(plan: Plan, settings: PlannerSettings, kin: Kinematics, dyn: Dynam
     assert traj is not None
     lim = settings.limits
     t = s["t"]
-    fig, axes = plt.subplots(5, 1, figsize=(8.0, 11.0), sharex=True)
+    fig, axes = plt.subplots(5, 1, figsize=(8.0, 11.0))
+    for ax in axes[1:4]:
+        ax.sharex(axes[0])
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for j in range(4):
         axes[0].plot(t, s["q"][:, j], color=colors[j], label=f"J{j + 1}")
@@ -90,17 +97,28 @@ def plot_plan(plan: Plan, settings: PlannerSettings, kin: Kinematics, dyn: Dynam
     ax2.plot(t, np.linalg.norm(s["xd"], axis=1), color=colors[1], label="speed |xd| [m/s]")
     axes[2].set_ylabel("funnel z [m]")
     ax2.set_ylabel("|xd| [m/s]")
-    axes[3].plot(t, s["carry"], color=colors[2])
+    lines = [ln for ln in axes[2].get_lines() + ax2.get_lines()
+             if not str(ln.get_label()).startswith("_")]
+    axes[2].legend(lines, [ln.get_label() for ln in lines], loc="upper left", fontsize=8)
+    axes[3].plot(t, s["carry"], color=colors[2], label="carry margin [m/s^2]")
     axes[3].axhline(0.0, color="k", ls=":", lw=0.8)
     axes[3].set_ylabel("carry margin\n[m/s^2]")
-    axes[4].plot(t, s["cone"], color=colors[3], marker=".", ms=3, label="cone margin [deg]")
+    ax3 = axes[3].twinx()
+    ax3.plot(t, s["torque"], color=colors[4], label="max |tau| / limit")
+    ax3.set_ylim(0.0, 1.05)
+    ax3.set_ylabel("torque / limit")
+    lines = axes[3].get_lines()[:1] + ax3.get_lines()
+    axes[3].legend(lines, [ln.get_label() for ln in lines], loc="upper left", fontsize=8)
+    axes[3].set_xlabel("time [s]")
+    window = np.isfinite(s["cone"])
+    axes[4].plot(1e3 * (t[window] - traj.t_release), s["cone"][window], color=colors[3],
+                 marker=".", ms=4)
     axes[4].axhline(0.0, color="k", ls=":", lw=0.8)
     axes[4].set_ylabel("cone margin [deg]")
-    ax4 = axes[4].twinx()
-    ax4.plot(t, s["torque"], color=colors[4], label="max |tau| / limit")
-    ax4.set_ylabel("torque / limit")
-    axes[4].set_xlabel("time [s]")
-    for ax in axes:
+    axes[4].set_xlabel("time after the release [ms]")
+    axes[4].set_xlim(0.0, 1e3 * settings.cone_time)
+    axes[4].grid(alpha=0.3)
+    for ax in axes[:4]:
         for tk in (traj.t_catch, traj.t_release):
             ax.axvline(tk, color="0.5", lw=0.8)
         ax.grid(alpha=0.3)
