@@ -24,7 +24,7 @@ from juggle.model.robot import RobotModel
 from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows
 from juggle.planning.grid import TimeGrid, make_grid
-from juggle.planning.problem import CatchThrowProblem, PlannerSettings
+from juggle.planning.problem import CatchThrowProblem, PlannerSettings, problem_error
 from juggle.planning.sqp import CONVERGED, FAILED, ITERATION_CAP, SolveStats, SQPSolver
 from juggle.planning.trajectory import NJ, NS, JointTrajectory
 from juggle.planning.transcription import Transcription
@@ -88,8 +88,25 @@ class Planner:
                          s.cone_time)
 
     def plan(self, problem: CatchThrowProblem, warm: Plan | None = None) -> Plan:
-        """Solve ``problem``; ``warm``: a previous plan to start from (a replan)."""
+        """Solve ``problem``; ``warm``: a previous plan to start from (a replan).
+
+        Never raises: a problem with non-finite or out-of-range values, an infeasible one, or
+        a numerical failure inside the solve comes back as a ``failed`` plan whose message says
+        why, and the planner stays usable for the next problem."""
         start = time.perf_counter()
+        bad = problem_error(problem, self.settings)
+        if bad is not None:
+            return self._failed(problem, None, bad, start)
+        try:
+            return self._plan(problem, warm, start)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError,
+                ArithmeticError) as exc:
+            # a numerical failure (an SVD that does not converge on a wild guess, ...): the
+            # solver's QP workspaces are reset so that the next plan starts clean
+            self.solver.reset()
+            return self._failed(problem, None, f"numerical failure: {exc}", start)
+
+    def _plan(self, problem: CatchThrowProblem, warm: Plan | None, start: float) -> Plan:
         try:
             grid = self.grid_for(problem)
         except ValueError as exc:

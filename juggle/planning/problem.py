@@ -101,3 +101,48 @@ class CatchThrowProblem:
     def start_state(self) -> np.ndarray:
         """(12,) q, qd, qdd at t0."""
         return np.concatenate([self.q0, self.qd0, self.qdd0])
+
+
+# How far the start state may lie outside the joint limits: the controller tracks a plan to
+# within a little; a start further out is a fault upstream, not something to plan from.
+START_SLACK_Q = 0.02  # [rad]
+START_SLACK_RATE = 1.05  # fraction of the speed and acceleration limits
+
+
+def problem_error(problem: CatchThrowProblem, settings: PlannerSettings) -> str | None:
+    """Why ``problem`` cannot be planned (one line naming the field and its value), or None.
+
+    Checks shapes and finiteness of every field, and the start state against the joint limits
+    (within START_SLACK_Q and START_SLACK_RATE)."""
+    fields: dict[str, object] = {"t0": problem.t0, "t_catch": problem.t_catch,
+                                 "q0": problem.q0, "qd0": problem.qd0, "qdd0": problem.qdd0,
+                                 "catch": problem.catch}
+    if problem.target is not None:
+        fields["target"] = problem.target
+    sizes = {"t0": 1, "t_catch": 1, "q0": 4, "qd0": 4, "qdd0": 4, "catch": 3, "target": 3}
+    for name, value in fields.items():
+        try:
+            a = np.asarray(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            return f"{name} = {value!r}: not a number array"
+        if a.size != sizes[name]:
+            return f"{name} has {a.size} values, expected {sizes[name]}"
+        if not np.all(np.isfinite(a)):
+            return f"{name} = {np.array2string(a, precision=3)}: not finite"
+    lim = settings.limits
+    q = np.asarray(problem.q0, dtype=float)
+    out = (q < lim.q_min - START_SLACK_Q) | (q > lim.q_max + START_SLACK_Q)
+    if out.any():
+        j = int(np.flatnonzero(out)[0])
+        return (f"start position of joint {j + 1} = {q[j]:.3f} rad is outside its limits "
+                f"[{lim.q_min[j]:.3f}, {lim.q_max[j]:.3f}]")
+    for name, value, cap in (("speed", problem.qd0, lim.qd_max),
+                             ("acceleration", problem.qdd0, lim.qdd_max)):
+        v = np.abs(np.asarray(value, dtype=float))
+        over = v > START_SLACK_RATE * cap
+        if over.any():
+            j = int(np.flatnonzero(over)[0])
+            return (f"start {name} of joint {j + 1} = {v[j]:.3f} is beyond its limit "
+                    f"{cap[j]:.3f}")
+    return None
+

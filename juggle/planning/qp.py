@@ -202,6 +202,12 @@ class CondensedQP:
         if self._solver is not None:
             self._solver.update_settings(rho=_OSQP_SETTINGS["rho"])
 
+    def discard(self) -> None:
+        """Drop the OSQP workspace: the next solve sets it up afresh."""
+        self._solver = None
+        self._last_px = self._last_ax = None
+        self._x = self._y = None
+
     def solve(self, hess: np.ndarray, grad: np.ndarray, jac: np.ndarray, c: np.ndarray,
               lo: np.ndarray, hi: np.ndarray, final_res: np.ndarray, states: np.ndarray,
               state_lo: np.ndarray, state_hi: np.ndarray, u: np.ndarray, jerk_max: np.ndarray,
@@ -254,6 +260,26 @@ class CondensedQP:
             p_full[np.arange(nu, self.n_vars), np.arange(nu, self.n_vars)] = 1e-6 * mu
         ax = self.A[self._a_r, self._a_c]
         px = p_full[self._p_r, self._p_c]
+        if not (np.all(np.isfinite(px)) and np.all(np.isfinite(ax)) and np.all(np.isfinite(q))
+                and not np.any(np.isnan(lq)) and not np.any(np.isnan(uq))):
+            return self._failed("non-finite QP data")
+        try:
+            return self._solve_osqp(px, ax, q, lq, uq, eps, max_iter)
+        except (osqp.interface.OSQPException, ValueError) as exc:
+            # a workspace that failed to set up or update is unusable: start afresh next time
+            self.discard()
+            return self._failed(f"OSQP error {exc!r}")
+
+    def _failed(self, status: str) -> QPResult:
+        m = self.m_nl
+        return QPResult(False, status, np.zeros(self.n), np.zeros(m), np.zeros(NS),
+                        np.zeros(m), 0, 0.0)
+
+    def _solve_osqp(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray, lq: np.ndarray,
+                    uq: np.ndarray, eps: float, max_iter: int | None) -> QPResult:
+        """Set up or update the workspace with these values and solve (see :meth:`solve`)."""
+        nu, m, d = self.n, self.m_nl, self.d
+        rs, ss = self.row_scale, self.state_scale
         if self._solver is None:
             self._solver = osqp.OSQP()
             p = sp.csc_matrix((px, self._p_struct.indices, self._p_struct.indptr),
@@ -291,6 +317,11 @@ class CondensedQP:
             iters += int(res.info.iter)
             run_time += float(res.info.run_time)
             status = str(res.info.status)
+            if res.info.status_val == osqp.SolverStatus.OSQP_NON_CVX:
+                # the factorisation failed on these values: the workspace is not to be trusted
+                self.discard()
+                return QPResult(False, status, np.zeros(nu), np.zeros(m), np.zeros(NS),
+                                np.zeros(m), iters, run_time)
             # solved, solved inaccurate, or stopped at the iteration cap with a usable iterate:
             # the SQP's line search decides whether the step is good enough
             if res.info.status_val in _USABLE and res.x is not None and bool(
@@ -312,7 +343,6 @@ class CondensedQP:
         lam_lin = y[:NS] / ss
         slack = (x[nu:nu + m] - x[nu + m:]) * rs if self.elastic else np.zeros(m)
         return QPResult(ok, status, step, lam, lam_lin, slack, iters, run_time)
-
 
     def _polish_rounds(self, solver: osqp.OSQP, x: np.ndarray, y: np.ndarray, ax: np.ndarray,
                        lq: np.ndarray, uq: np.ndarray

@@ -148,6 +148,12 @@ class SQPSolver:
         self._h = np.ones(n)
         self._elastic_grid: tuple[JerkMap, bool] | None = None
 
+    def reset(self) -> None:
+        """Forget every QP warm start and workspace (after a numerical failure)."""
+        for qp in (self.qp, self.qp_elastic):
+            qp.reset()
+            qp.discard()
+
     # ------------------------------------------------------------------ pieces
     def _violations(self, states: np.ndarray, u: np.ndarray, c: np.ndarray, lo: np.ndarray,
                     hi: np.ndarray) -> tuple[float, float]:

@@ -109,3 +109,59 @@ def test_too_little_time_fails_without_a_trajectory(planner):
     before = CatchThrowProblem(1.0, rest, np.zeros(4), np.zeros(4), 0.9,
                                np.array([0.6, -0.25, CFG.catch.plane_z]))
     assert planner.plan(before).status == FAILED
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"catch": np.array([np.nan, 0.0, 1.0])}, "catch = [nan  0.  1.]: not finite"),
+        ({"t_catch": np.inf}, "t_catch = [inf]: not finite"),
+        ({"q0": np.full(4, np.nan)}, "q0 = [nan nan nan nan]: not finite"),
+        ({"q0": np.array([0.0, -2.5, -1.57, 1.57])}, "start position of joint 2 = -2.500 rad"),
+        ({"qd0": np.array([50.0, 0.0, 0.0, 0.0])}, "start speed of joint 1 = 50.000"),
+        ({"target": np.array([np.nan, 0.0, 1.0])}, "target = [nan  0.  1.]: not finite"),
+        ({"qdd0": np.zeros(3)}, "qdd0 has 3 values, expected 4"),
+    ],
+)
+def test_bad_problems_fail_with_the_field_named(planner, change, message):
+    from dataclasses import replace
+
+    rest = np.array(CFG.robot.rest_q)
+    good = CatchThrowProblem(0.0, rest, np.zeros(4), np.zeros(4), 0.65,
+                             np.array([0.5, 0.05, CFG.catch.plane_z]))
+    plan = planner.plan(replace(good, **change))
+    assert plan.status == FAILED and not plan.ok
+    assert plan.stats.message.startswith(message)
+
+
+def test_the_planner_stays_usable_after_failures(planner):
+    rest = np.array(CFG.robot.rest_q)
+    z = np.zeros(4)
+    for p in (CatchThrowProblem(0.0, rest, z, z, 1e-5, np.array([0.5, 0.0, CFG.catch.plane_z])),
+              CatchThrowProblem(0.0, rest, z, z, 0.7, np.array([0.5, 0.0, CFG.catch.plane_z]),
+                                np.array([1e6, 0.0, 1.0]))):
+        assert planner.plan(p).status == FAILED
+    good = planner.plan(CatchThrowProblem(0.0, rest, z, z, 0.65,
+                                          np.array([0.5, 0.05, CFG.catch.plane_z])))
+    assert good.status == CONVERGED and good.ok
+
+
+def test_a_qp_workspace_that_osqp_rejects_is_rebuilt(planner):
+    """Non-finite QP data never reaches OSQP, and a workspace whose factorisation failed is
+    dropped (the next solve sets it up again)."""
+    from juggle.planning.qp import CondensedQP
+
+    qp = planner.solver.qp
+    assert isinstance(qp, CondensedQP)
+    n, m = qp.n, qp.m_nl
+    states = np.zeros((planner.settings.shape.n_intervals + 1, 12))
+    args = (np.eye(n), np.full(n, np.nan), np.zeros((m, n)), np.zeros(m), -np.ones(m),
+            np.ones(m), np.zeros(12), states, planner.solver.state_lo, planner.solver.state_hi,
+            np.zeros(n), planner.solver.jerk_max)
+    res = qp.solve(*args)
+    assert not res.ok and res.status == "non-finite QP data"
+    good = (np.eye(n), np.zeros(n), *args[2:])
+    bad = (-np.eye(n), *good[1:])  # not convex: OSQP refuses it
+    res = qp.solve(*bad)
+    assert not res.ok and qp._solver is None
+    assert qp.solve(*good).ok  # a fresh workspace
