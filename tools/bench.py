@@ -2,9 +2,11 @@
 
 Each benchmark is a module in tools/benchmarks/ with a ``run() -> dict[str, float]`` function and
 a ``DESCRIPTION`` (figure name -> what it means, with its unit). Without names, every benchmark
-runs. The table goes to stdout; with --json, one JSON object {name: {figure: value}} and nothing
-else goes to stdout. Figures are measured on this machine: record them in BENCHMARKS.md with the
-machine and the date, and keep them out of tests.
+runs. Every result also carries ``machine_reference_us``, a fixed workload timed just before the
+benchmark, because this VM's speed drifts with the host's load. The table goes to stdout; with
+--json, one JSON object {name: {figure: value}} and nothing else goes to stdout. Figures are
+measured on this machine: record them in BENCHMARKS.md with the machine and the date, and keep
+them out of tests.
 """
 
 from __future__ import annotations
@@ -21,10 +23,16 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from benchmarks._timing import machine_reference_us
+
 AVAILABLE = sorted(
     p.stem for p in (Path(__file__).resolve().parent / "benchmarks").glob("*.py")
     if not p.stem.startswith("_")
 )
+
+
+_REFERENCE_MEANING = ("a fixed CPython + numpy workload [us], measured before the benchmark: "
+                      "this VM's speed drifts up to 2x, compare runs by it")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +50,9 @@ def main(argv: list[str] | None = None) -> int:
         if not args.json:
             print(f"running {name} ...", file=sys.stderr, flush=True)
         start = time.perf_counter()
+        reference = machine_reference_us()
         figures = module.run()
+        figures["machine_reference_us"] = reference
         results[name] = figures
         if not args.json:
             _print_table(name, figures, module.DESCRIPTION, time.perf_counter() - start)
@@ -58,6 +68,7 @@ def _print_table(name: str, figures: dict[str, float], description: dict[str, st
     from rich.markup import escape
     from rich.table import Table
 
+    description = {**description, "machine_reference_us": _REFERENCE_MEANING}
     table = Table("figure", "value", "meaning",
                   title=f"{name} ({platform.node()}, {os.cpu_count()} cores, {seconds:.1f} s)")
     for key, value in figures.items():
