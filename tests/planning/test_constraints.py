@@ -30,18 +30,22 @@ def _point(robot, rows, rng):
     return states, taus, problem
 
 
+def _central_difference(f, x, h=1e-6):
+    """d f / d x (m, n) by central differences; ``f`` maps an (n,) vector to an (m,) one."""
+    cols = []
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = h
+        cols.append((f(x + e) - f(x - e)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
 def test_jacobian_matches_finite_differences(robot, rows, rng):
     states, taus, problem = _point(robot, rows, rng)
     jac = rows.evaluate(states, taus, problem, order=1).jac
-    h = 1e-6
-    flat = states.ravel()
-    fd = np.empty_like(jac)
-    for i in range(flat.size):
-        e = np.zeros(flat.size)
-        e[i] = h
-        up = rows.evaluate((flat + e).reshape(states.shape), taus, problem, order=0).c
-        dn = rows.evaluate((flat - e).reshape(states.shape), taus, problem, order=0).c
-        fd[:, i] = (up - dn) / (2 * h)
+    fd = _central_difference(
+        lambda x: rows.evaluate(x.reshape(states.shape), taus, problem, order=0).c,
+        states.ravel())
     scale = np.maximum(1.0, np.abs(fd).max(axis=1, keepdims=True))
     assert np.max(np.abs(fd - jac) / scale) < 1e-6
 
@@ -52,14 +56,8 @@ def test_hessian_matches_finite_differences_of_the_jacobian(robot, rows, rng):
     lam[rows.rows.torque] = 0.0  # the torque rows' curvature is left out by design
     hess = rows.evaluate(states, taus, problem, order=2, lam=lam).hess
     assert np.allclose(hess, hess.T, atol=1e-9)
-    h = 1e-6
-    flat = states.ravel()
-    fd = np.empty_like(hess)
-    for i in range(flat.size):
-        e = np.zeros(flat.size)
-        e[i] = h
-        up = rows.evaluate((flat + e).reshape(states.shape), taus, problem, order=1).jac
-        dn = rows.evaluate((flat - e).reshape(states.shape), taus, problem, order=1).jac
-        fd[:, i] = lam @ (up - dn) / (2 * h)
+    fd = _central_difference(
+        lambda x: lam @ rows.evaluate(x.reshape(states.shape), taus, problem, order=1).jac,
+        states.ravel())
     scale = max(1.0, np.abs(fd).max())
     assert np.max(np.abs(fd - hess)) < 1e-5 * scale
