@@ -72,8 +72,7 @@ class PhaseGeometry:
         return (lo[0] - margin <= x <= hi[0] + margin and lo[1] - margin <= y <= hi[1] + margin
                 and lo[2] - margin <= z <= hi[2] + margin)
 
-    def near_robot(self, p: Vec3, funnel: np.ndarray | None,
-                   extra: float = 0.0) -> bool:
+    def near_robot(self, p: Vec3, funnel: Vec3 | None, extra: float = 0.0) -> bool:
         """True if ``p`` is within ``robot_radius + extra`` of the funnel origin (if known)."""
         if funnel is None:
             return False
@@ -98,8 +97,8 @@ def initial_phase(p: np.ndarray, v: np.ndarray, funnel: np.ndarray | None,
     return Phase.FLIGHT_TO_ROBOT
 
 
-def next_phase(phase: Phase, p: Vec3, v: Vec3,
-               funnel: np.ndarray | None, geo: PhaseGeometry) -> Phase:
+def next_phase(phase: Phase, p: Vec3, v: Vec3, funnel: Vec3 | None,
+               geo: PhaseGeometry) -> Phase:
     """The phase after observing the ball at filtered position ``p`` (3,) [m] and velocity
     ``v`` (3,) [m/s]."""
     if phase is Phase.FELL_TO_GROUND:

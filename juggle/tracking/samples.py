@@ -30,7 +30,9 @@ class Samples:
 
     def lists(self, n: int | None = None) -> tuple[list[float], list[list[float]]]:
         """The newest ``n`` (default all) samples as plain lists: times, positions."""
-        items = list(self._items)[-n:] if n is not None else list(self._items)
+        items = self._items
+        if n is not None and n < len(items):  # the newest n, without copying the whole deque
+            items = [items[i] for i in range(-n, 0)]  # type: ignore[assignment]
         return [a for a, _ in items], [b for _, b in items]
 
     def clear(self) -> None:

@@ -166,11 +166,14 @@ class Tracker:
         events: list[PhaseEvent] = []
         self._predict(dt, fun)
         free = self._associate(t, z)
-        self._grow_tentative(t, z[free], dt, fun, events)
+        if free or self._tentative:
+            self._grow_tentative(t, z[free], dt, fun, events)
         self._end_unseen(t, events)
+        funl = None if fun is None else fun.tolist()  # plain floats for the per-ball rules
+        geo = self.settings.geometry
         for track in self._tracks:
             f = track.filter
-            new = next_phase(track.phase, f.p, f.v, fun, self.settings.geometry)
+            new = next_phase(track.phase, f.p, f.v, funl, geo)
             held = track.phase is Phase.HELD_BY_HUMAN and new is Phase.HELD_BY_HUMAN
             if held and track.moving and track.last_seen == t and self._released(track):
                 new = Phase.FLIGHT_TO_ROBOT
@@ -218,11 +221,11 @@ class Tracker:
             carried = shift if track.phase is Phase.HELD_BY_ROBOT else None
             track.filter.predict(dt, s.carry_q, s.flight_q, carried)
 
-    def _associate(self, t: float, z: np.ndarray) -> np.ndarray:
-        """Assign markers to balls and update them; returns the mask of unassigned markers."""
-        free = np.ones(len(z), dtype=bool)
+    def _associate(self, t: float, z: np.ndarray) -> list[int]:
+        """Assign markers to balls and update them; returns the indices of unassigned markers."""
         if not self._tracks or len(z) == 0:
-            return free
+            return list(range(len(z)))
+        taken = [False] * len(z)
         zl = z.tolist()
         gate, r = self.settings.gate, self._r
         # Gate on the Mahalanobis distance, assign on the normalised distance d^2 + ln det S
@@ -253,7 +256,7 @@ class Tracker:
         for rr, c in pairs:
             if cost[rr][c] >= _UNMATCHED:
                 continue
-            free[c] = False
+            taken[c] = True
             track = self._tracks[rr]
             zc = zl[c]
             track.filter.update(zc, r)
@@ -267,7 +270,7 @@ class Tracker:
             track.history.append(t, zc)
             if track.flight is not None:
                 track.flight.add(t, zc)
-        return free
+        return [c for c, used in enumerate(taken) if not used]
 
     def _grow_tentative(self, t: float, z: np.ndarray, dt: float, funnel: np.ndarray | None,
                         events: list[PhaseEvent]) -> None:
