@@ -217,16 +217,9 @@ class Planner:
             return self.fit_jerks(problem, grid, previous.shifted_to(grid.knots)[0])
         jm = JerkMap(grid, self.settings.jerk_weight)
         target, _ = previous.shifted_to(grid.knots[:kc + 1])
-        catch_state = previous.states[s.k_catch]
-        free = jm.states(problem.start_state, np.zeros((grid.h.size, NJ)))[:kc + 1]
-        h = float(np.mean(grid.h[:na]))
-        w = np.array([1.0, h, h * h])
-        g = jm.G[:, :kc + 1, :na]  # (3, kc + 1, na)
-        a = (g * w[:, None, None]).reshape(-1, na)
-        rhs = ((target - free).reshape(-1, 3, NJ) * w[None, :, None]).transpose(1, 0, 2)
-        rhs = rhs.reshape(-1, NJ)
-        c = g[:, kc, :]  # (3, na): the catch knot's (q, qd, qdd) per unit approach jerk
-        d = (catch_state - free[kc]).reshape(3, NJ)
+        a, rhs, free = self._fit_rows(jm, problem, target, na)
+        c = jm.G[:, kc, :na]  # (3, na): the catch knot's (q, qd, qdd) per unit approach jerk
+        d = (previous.states[kc] - free[kc]).reshape(3, NJ)
         kkt = np.block([[a.T @ a, c.T], [c, np.zeros((3, 3))]])
         sol = np.linalg.lstsq(kkt, np.vstack([a.T @ rhs, d]), rcond=None)[0]
         u = np.vstack([sol[:na], previous.jerks[kc:]])
@@ -239,14 +232,25 @@ class Planner:
         ``states`` (N + 1, 12) best (weighted least squares over q, qd, qdd), clipped to the
         jerk limits."""
         jm = JerkMap(grid, self.settings.jerk_weight)
-        h = float(np.mean(grid.h))
-        w = np.array([1.0, h, h * h])  # q [rad], h qd, h^2 qdd: comparable units
-        free = jm.states(problem.start_state, np.zeros((grid.h.size, NJ)))
-        a = (jm.G * w[:, None, None]).reshape(-1, grid.h.size)  # (3 (N + 1), N)
-        rhs = ((states - free).reshape(-1, 3, NJ) * w[None, :, None]).transpose(1, 0, 2)
-        u, *_ = np.linalg.lstsq(a, rhs.reshape(-1, NJ), rcond=None)
+        a, rhs, _ = self._fit_rows(jm, problem, states, grid.h.size)
+        u, *_ = np.linalg.lstsq(a, rhs, rcond=None)
         lim = self.settings.limits.qddd_max
         return np.clip(u, -lim, lim)
+
+    @staticmethod
+    def _fit_rows(jm: JerkMap, problem: CatchThrowProblem, states: np.ndarray,
+                  n_jerks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Least-squares rows for following the first K knot states ``states`` (K, 12) with
+        the first ``n_jerks`` jerks, per joint: (a (3 K, n_jerks), rhs (3 K, 4), and the free
+        response (N + 1, 12) of the start state). q [rad], h qd and h^2 qdd are weighted to
+        comparable units (h: the mean length of those intervals)."""
+        k = states.shape[0]
+        h = float(np.mean(jm.grid.h[:n_jerks]))
+        w = np.array([1.0, h, h * h])
+        free = jm.states(problem.start_state, np.zeros((jm.n_intervals, NJ)))
+        a = (jm.G[:, :k, :n_jerks] * w[:, None, None]).reshape(-1, n_jerks)
+        rhs = ((states - free[:k]).reshape(-1, 3, NJ) * w[None, :, None]).transpose(1, 0, 2)
+        return a, rhs.reshape(-1, NJ), free
 
 
 def _quintic(a: tuple, b: tuple, t: np.ndarray) -> np.ndarray:

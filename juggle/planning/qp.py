@@ -138,24 +138,15 @@ class CondensedQP:
         if elastic:
             for i in range(2 * m):
                 add(self.r_slack + i, np.array([nu + i]))
-        a_rows, a_cols = np.concatenate(rows), np.concatenate(cols)
-        self._a_struct = sp.csc_matrix((np.ones(a_rows.size), (a_rows, a_cols)),
-                                       shape=(self.n_rows, self.n_vars))
-        self._a_struct.sort_indices()
-        s = self._a_struct
-        self._a_r = s.indices.copy()
-        self._a_c = np.repeat(np.arange(self.n_vars), np.diff(s.indptr))
+        self._a_struct, self._a_r, self._a_c = _pattern(
+            np.concatenate(rows), np.concatenate(cols), (self.n_rows, self.n_vars))
         iu, ju = np.triu_indices(nu)
         p_rows, p_cols = iu, ju
         if elastic:
             extra = np.arange(nu, self.n_vars)
             p_rows, p_cols = np.concatenate([iu, extra]), np.concatenate([ju, extra])
-        self._p_struct = sp.csc_matrix((np.ones(p_rows.size), (p_rows, p_cols)),
-                                       shape=(self.n_vars, self.n_vars))
-        self._p_struct.sort_indices()
-        p = self._p_struct
-        self._p_r = p.indices.copy()
-        self._p_c = np.repeat(np.arange(self.n_vars), np.diff(p.indptr))
+        self._p_struct, self._p_r, self._p_c = _pattern(p_rows, p_cols,
+                                                        (self.n_vars, self.n_vars))
         self.A = np.zeros((self.n_rows, self.n_vars))  # scaled values, dense
         if elastic:
             self.A[self.r_nl:self.r_slack, nu:nu + m] = np.eye(m)
@@ -270,10 +261,10 @@ class CondensedQP:
             self.discard()
             return self._failed(f"OSQP error {exc!r}")
 
-    def _failed(self, status: str) -> QPResult:
+    def _failed(self, status: str, iterations: int = 0, run_time: float = 0.0) -> QPResult:
         m = self.m_nl
         return QPResult(False, status, np.zeros(self.n), np.zeros(m), np.zeros(NS),
-                        np.zeros(m), 0, 0.0)
+                        np.zeros(m), iterations, run_time)
 
     def _solve_osqp(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray, lq: np.ndarray,
                     uq: np.ndarray, eps: float, max_iter: int | None) -> QPResult:
@@ -320,8 +311,7 @@ class CondensedQP:
             if res.info.status_val == osqp.SolverStatus.OSQP_NON_CVX:
                 # the factorisation failed on these values: the workspace is not to be trusted
                 self.discard()
-                return QPResult(False, status, np.zeros(nu), np.zeros(m), np.zeros(NS),
-                                np.zeros(m), iters, run_time)
+                return self._failed(status, iters, run_time)
             # solved, solved inaccurate, or stopped at the iteration cap with a usable iterate:
             # the SQP's line search decides whether the step is good enough
             if res.info.status_val in _USABLE and res.x is not None and bool(
@@ -362,6 +352,15 @@ class CondensedQP:
                 return res.x, res.y, iters, run_time
             x, y = res.x, res.y
         return None, None, iters, run_time
+
+
+def _pattern(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
+             ) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+    """A fixed CSC sparsity pattern and, for its stored entries in order, their row and column
+    indices (to gather the values from a dense matrix)."""
+    struct = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=shape)
+    struct.sort_indices()
+    return struct, struct.indices.copy(), np.repeat(np.arange(shape[1]), np.diff(struct.indptr))
 
 
 def _kkt_ok(ax: np.ndarray, rows: np.ndarray, cols: np.ndarray, n_rows: int, x: np.ndarray,

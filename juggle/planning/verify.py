@@ -66,6 +66,14 @@ class Verification:
         return f"{k} limit exceeded by {100 * self.excess[k]:.2f} %"
 
 
+def carry_requirement(t: np.ndarray, traj: JointTrajectory,
+                      settings: PlannerSettings) -> np.ndarray:
+    """The least specific force along the funnel axis [m/s^2] at carry times ``t``: a_min up
+    to the last carry knot, then 0 (the force must fall to zero at the release, xdd = g)."""
+    t_last = float(traj.knots[settings.shape.k_release - 1])
+    return np.where(np.asarray(t) <= t_last + 1e-9, settings.a_min, 0.0)
+
+
 def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerSettings,
            kin: Kinematics, dyn: Dynamics, step: float = 0.002,
            chain: ChainKinematics | None = None) -> Verification:
@@ -100,16 +108,14 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     big_t = settings.flight_time
     land = rel.x + rel.xd * big_t + 0.5 * GRAVITY * big_t**2
     ex["release_target"] = float(np.linalg.norm(land - target))
-    # carry: at least a_min up to the last carry knot; then the specific force must fall to
-    # zero at the release (xdd = g there), so it need only stay >= 0 (the ball seated)
-    t_last = float(traj.knots[settings.shape.k_release - 1])
+    # carry: at least carry_requirement (the ball seated)
     carry = (t >= t_td) & (t < t_to)
     cone = (t > t_to + 1e-6) & (t <= t_to + settings.cone_time + 1e-9)
     both = carry | cone
     m = chain.motion(q[both], qd[both], qdd[both], jacobians=False)
     in_carry = carry[both]
     seat = ((m.xdd[in_carry] - GRAVITY) * m.axis[in_carry]).sum(axis=1)
-    need = np.where(t[carry] <= t_last + 1e-9, settings.a_min, 0.0)
+    need = carry_requirement(t[carry], traj, settings)
     ex["carry"] = float(np.max(need - seat)) if seat.size else -np.inf
     tau = (t[cone] - t_to)[:, None]
     ball = rel.x + rel.xd * tau + 0.5 * GRAVITY * tau * tau

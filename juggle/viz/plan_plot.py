@@ -23,6 +23,7 @@ from juggle.model.dynamics import Dynamics
 from juggle.model.kinematics import Kinematics
 from juggle.planning.planner import Plan
 from juggle.planning.problem import PlannerSettings
+from juggle.planning.verify import carry_requirement
 from juggle.tracking.ballistics import GRAVITY
 
 
@@ -44,12 +45,11 @@ def plan_series(plan: Plan, settings: PlannerSettings, kin: Kinematics, dyn: Dyn
     alpha = np.degrees(np.arccos(settings.cos_cone))
     assert plan.release is not None
     x0, v0 = plan.release
-    t_last = float(traj.knots[settings.shape.k_release - 1])  # the last carry knot
+    need = carry_requirement(t, traj, settings)
     for i, ti in enumerate(t):
         s = states[i]
         if t_td <= ti < t_to:
-            need = settings.a_min if ti <= t_last + 1e-9 else 0.0
-            carry[i] = float((s.xdd - GRAVITY) @ s.axis) - need
+            carry[i] = float((s.xdd - GRAVITY) @ s.axis) - need[i]
         if t_to < ti <= t_to + settings.cone_time + 1e-9:
             tau = ti - t_to
             d = x0 + v0 * tau + 0.5 * GRAVITY * tau * tau - s.x
