@@ -16,7 +16,7 @@ from juggle.viz.gl import ensure_gl_backend
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from juggle.cli import config_cmd, model_cmd, plan_cmd, track_cmd
+    from juggle.cli import config_cmd, model_cmd, plan_cmd, sim_cmd, sweep_cmd, track_cmd
 
     parser = argparse.ArgumentParser(
         prog="juggle",
@@ -28,6 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     model_cmd.register(sub)
     track_cmd.register(sub)
     plan_cmd.register(sub)
+    sim_cmd.register(sub)
+    sweep_cmd.register(sub)
     return parser
 
 

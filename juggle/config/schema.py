@@ -252,6 +252,39 @@ class ControlConfig:
         (10.0, 10.0, 10.0, 10.0), "Derivative gains [N m s/rad] (paper: uniform 10).",
         length=4, ge=0,
     )
+    friction_speed: float | None = setting(
+        0.05, "Coulomb friction compensation in the feedforward: f tanh(qd_d / this) with the "
+        "model's joint friction f [rad/s]; null switches it off (the paper: inverse dynamics "
+        "only).", gt=0,
+    )
+    payload_compensation: bool = setting(
+        True, "During the carry (catch to release) the feedforward also accelerates the seated "
+        "ball (balls.mass at the funnel origin, J^T m (xdd - g)); without it the ball's load "
+        "leaves about 10 mrad of lag on J1 at the release.",
+    )
+    stale_after: float = setting(
+        0.006, "A measured joint state older than this is stale: the controller stops safely "
+        "[s] (3 periods at 500 Hz).", gt=0,
+    )
+    velocity_margin: float = setting(
+        1.2, "A measured joint speed above this multiple of robot.limits.qd_max stops the arm "
+        "safely.", ge=1,
+    )
+    stop_damping: tuple[float, ...] = setting(
+        (10.0, 10.0, 10.0, 10.0), "Safe stop, first stage: joint damping [N m s/rad] on top of "
+        "gravity compensation.", length=4, gt=0,
+    )
+    still_speed: float = setting(
+        0.05, "Safe stop: the arm counts as still below this joint speed on every joint "
+        "[rad/s] ...", gt=0,
+    )
+    still_time: float = setting(0.1, "... held for this long; then it holds [s].", ge=0)
+    stop_timeout: float = setting(
+        2.0, "Safe stop: damping ends after this long even if the arm is not still [s].", gt=0
+    )
+    hold_time: float = setting(
+        0.5, "Safe stop: the arm holds its stopped pose this long before it idles [s].", ge=0
+    )
 
 
 @dataclass(frozen=True)
@@ -295,6 +328,17 @@ class PlannerConfig:
         8, "The release cone is enforced as the pyramid of this many flat faces inscribed in "
         "it (flat faces have no curvature at the apex; 8 faces keep 25.2 of 27 deg).",
         ge=3, le=32,
+    )
+    catch_alignment: float = setting(
+        25.0, "At the catch, the funnel axis must point within this angle of the direction the "
+        "ball comes from [deg] (when the prediction gives the ball's velocity): a ball arriving "
+        "far off the axis hits the rim. 90 switches it off.", gt=0, le=90,
+    )
+    release_separation: float = setting(
+        5.0, "a_sep: at the knots of the clean-release window the ball rises out of the "
+        "funnel, e_h . (ball - x) >= a_sep tau^2 / 2 [m/s^2]: the cone alone lets the funnel "
+        "follow the ball within millimetres, and its recovery then swings into the ball that "
+        "is still in the funnel (the throw falls short).", ge=0,
     )
     carry_acceleration: float = setting(
         3.0, "a_min: least acceleration along the funnel axis that keeps the ball seated "
@@ -353,6 +397,53 @@ class SimConfig:
 
     timestep: float = setting(0.001, "Physics time step [s] (500 Hz or finer).", gt=0, le=0.002)
     seed: int = setting(0, "Seed of every random draw in a session.", ge=0)
+    throws: int = setting(60, "Partner throws toward the robot in a session.", ge=1)
+    collisions: bool = setting(True, "Ball-ball collisions (the paper's ablation switches them "
+                               "off).")
+    measured_latency: bool = setting(
+        False, "A new plan takes effect after its measured compute time (not deterministic: "
+        "it depends on the machine) instead of planner.latency.",
+    )
+    settle_time: float = setting(
+        2.0, "Simulated time after the last partner throw before a session ends [s].", ge=0
+    )
+    ball_solref: tuple[float, ...] = setting(
+        (0.005, 1.0), "MuJoCo solref (time constant [s], damping ratio) of the contacts of "
+        "balls and funnel: critically damped, so a ball settles instead of bouncing, like a "
+        "Russian juggling ball (the time constant must stay above 2 sim.timestep).", length=2,
+    )
+    ball_friction: float = setting(
+        0.3, "Sliding friction of balls on the funnel (MuJoCo takes the larger of the two "
+        "geoms'; the funnel is set to this too). Above tan(27 deg) = 0.51 a ball can wedge in "
+        "the funnel's cone and ride out with it at the release.", gt=0,
+    )
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The paper's simulation ablation (IV-B): throw frequency x ball-ball collisions."""
+
+    frequencies: tuple[float, ...] = setting(
+        (0.38, 0.5, 0.65, 0.77, 0.95, 1.15, 1.35, 1.54), "Throw frequencies toward the robot "
+        "[Hz]; the default spans the 1- to 4-ball regimes (n / partner.cycle_time).",
+        min_length=1, gt=0,
+    )
+    throws: int = setting(500, "Partner throws per point (the paper: 500).", ge=1)
+    workers: int = setting(0, "Worker processes; 0: one per CPU.", ge=0)
+    quick_frequencies: tuple[float, ...] = setting(
+        (0.38, 1.15), "Frequencies of `juggle sweep --quick` [Hz].", min_length=1, gt=0
+    )
+    quick_throws: int = setting(6, "Throws per point of `juggle sweep --quick`.", ge=1)
+
+
+@dataclass(frozen=True)
+class LoggingConfig:
+    """Where runs write their logs."""
+
+    dir: str = setting(
+        "logs", "Directory of the run logs; each run writes a subdirectory named by its start "
+        "time. A relative path is relative to the working directory."
+    )
 
 
 @dataclass(frozen=True)
@@ -370,3 +461,5 @@ class Config:
     planner: PlannerConfig = section(PlannerConfig, "The planner.")
     plan: PlanConfig = section(PlanConfig, "The instance of `juggle plan`.")
     sim: SimConfig = section(SimConfig, "The simulation.")
+    sweep: SweepConfig = section(SweepConfig, "The ablation sweep of `juggle sweep`.")
+    logging: LoggingConfig = section(LoggingConfig, "Run logs.")

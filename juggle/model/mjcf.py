@@ -74,9 +74,9 @@ def _funnel_geoms(indent: str) -> list[str]:
         radial = np.array([np.cos(phi), np.sin(phi), 0.0])
         tangent = np.array([-np.sin(phi), np.cos(phi), 0.0])
         along = np.sin(alpha) * radial + np.array([0.0, 0.0, np.cos(alpha)])  # up the slant
-        outward = np.cross(along, tangent)  # wall normal pointing away from the axis
-        centre = apex + 0.5 * (s0 + s1) * along + half[1] * outward
-        frame = homogeneous(np.column_stack([tangent, outward, along]), centre)
+        outward = np.cross(tangent, along)  # wall normal pointing away from the axis
+        centre = apex + 0.5 * (s0 + s1) * along + half[1] * outward  # inner face on the cone
+        frame = homogeneous(np.column_stack([-tangent, outward, along]), centre)
         lines.append(
             f'{indent}<geom name="funnel_wall{k}" class="funnel" type="box" '
             f'size="{_vec(half)}" {_pose_attrs(frame)}/>'

@@ -8,9 +8,14 @@ Rows, in this order (``lo <= c <= hi``):
 block      rows       meaning
 ========== ========== ======================================================================
 catch      9          x = b_TD, xd = 0, xdd = 0 at the catch knot
+align      1          e_h . u_in >= cos(beta) at the catch knot: the funnel faces the ball
+                      (u_in = -v_TD / |v_TD|; without a predicted velocity the row is free)
 carry      n_carry    (xdd - g) . e_h >= a_min at the carry knots [t_TD, t_TO)
 release    6          xdd = g and x + xd T + g T^2 / 2 = b* at the release knot
-cone       F n_cone   a_f . d >= 0 at the window knots, d = ball - x, for F pyramid faces
+cone       (F+1) n_c  a_f . d >= 0 at the window knots, d = ball - x, for F pyramid faces, and
+                      the separation e_h . d - a_sep tau^2 / 2 >= 0: the ball rises out of the
+                      funnel (the cone alone lets the funnel follow the ball within millimetres,
+                      so that its recovery swings into the ball still in the funnel)
 torque     4 per knot |tau(q, qd, qdd)| <= tau_max at every kinematic knot
 ========== ========== ======================================================================
 
@@ -49,6 +54,7 @@ class RowBlocks:
     """First row and count of each block of nonlinear rows."""
 
     catch: slice
+    align: slice
     carry: slice
     release: slice
     cone: slice
@@ -83,16 +89,21 @@ class TaskRows:
         self.n_knots = k = self.knots.size
         self.i_release = shape.k_release - shape.k_catch
         self.i_cone = [self.i_release + 1 + j for j in range(shape.n_cone)]
-        self.n_facets = nf = settings.cone_facets
+        # per window knot: the F faces of the pyramid a_f = kappa e_h - cos e_x - sin e_y, and
+        # the separation face e_h (kappa 1, no lateral part) with its tau^2 offset
+        self.n_facets = nf = settings.cone_facets + 1
         theta = settings.facet_angles
-        self._cos_f, self._sin_f = np.cos(theta), np.sin(theta)
-        self._kappa = settings.cone_slope
+        self._cos_f = np.append(np.cos(theta), 0.0)
+        self._sin_f = np.append(np.sin(theta), 0.0)
+        self._kap_f = np.append(np.full(theta.size, settings.cone_slope), 1.0)
+        self._sep = np.zeros(nf)
+        self._sep[-1] = 0.5 * settings.release_separation
         r, rows = 0, []
-        for count in (9, shape.n_carry, 6, nf * shape.n_cone, NJ * k):
+        for count in (9, 1, shape.n_carry, 6, nf * shape.n_cone, NJ * k):
             rows.append(slice(r, r + count))
             r += count
-        self.rows = RowBlocks(catch=rows[0], carry=rows[1], release=rows[2], cone=rows[3],
-                              torque=rows[4], total=r)
+        self.rows = RowBlocks(catch=rows[0], align=rows[1], carry=rows[2], release=rows[3],
+                              cone=rows[4], torque=rows[5], total=r)
         self.n_rows = r
         self.n_cols = NS * k
 
@@ -102,6 +113,7 @@ class TaskRows:
         out = np.empty(self.n_rows, dtype=int)
         s, rows = self.shape, self.rows
         out[rows.catch] = s.k_catch
+        out[rows.align] = s.k_catch
         out[rows.carry] = np.array(list(s.carry_knots))
         out[rows.release] = s.k_release
         out[rows.cone] = np.repeat(np.array(list(s.cone_knots)), self.n_facets)
@@ -112,6 +124,8 @@ class TaskRows:
         """Row bounds lo, hi; equality rows are written as ``c = 0`` (targets inside c)."""
         st, rows = self.settings, self.rows
         lo, hi = np.zeros(self.n_rows), np.zeros(self.n_rows)
+        lo[rows.align] = st.cos_align if problem.incoming is not None else -np.inf
+        hi[rows.align] = np.inf
         lo[rows.carry], hi[rows.carry] = st.a_min, np.inf
         lo[rows.cone], hi[rows.cone] = 0.0, np.inf
         tq = TORQUE_MARGIN * np.tile(st.limits.tau_max, self.n_knots)
@@ -122,6 +136,7 @@ class TaskRows:
         """(m,) typical magnitude of each row: the QP and the merit function divide by it."""
         rows, s = self.rows, np.ones(self.n_rows)
         s[rows.catch] = np.repeat([0.01, 0.1, 1.0], 3)  # [m], [m/s], [m/s^2]
+        s[rows.align] = 0.1  # cosine of an angle
         s[rows.carry] = 1.0  # [m/s^2]
         s[rows.release] = np.repeat([1.0, 0.01], 3)  # [m/s^2], [m]
         # [m]: the ball leaves like tau^3, so the rows near the release are tiny
@@ -150,6 +165,8 @@ class TaskRows:
         i_to, ic = self.i_release, self.i_cone
         c = np.empty(self.n_rows)
         c[rows.catch] = np.concatenate([m.x[0] - problem.catch, m.xd[0], m.xdd[0]])
+        u_in = incoming_direction(problem)
+        c[rows.align] = float(m.axis[0] @ u_in)
         rel = m.xdd - GRAVITY  # (K, 3): specific force on a seated ball, reversed
         n_carry = self.shape.n_carry
         c[rows.carry] = (rel[:n_carry] * m.axis[:n_carry]).sum(axis=1)
@@ -161,7 +178,7 @@ class TaskRows:
         ball = m.x[i_to] + m.xd[i_to] * tt + 0.5 * GRAVITY * tt * tt  # (n_cone, 3)
         d = ball - m.x[ic]
         a = self._faces(m.axis[ic], m.lateral[ic])  # (n_cone, F, 3)
-        c[rows.cone] = np.einsum("cfi,ci->cf", a, d).ravel()
+        c[rows.cone] = (np.einsum("cfi,ci->cf", a, d) - taus[:, None] ** 2 * self._sep).ravel()
         jac = np.zeros((self.n_rows, self.n_cols)) if order >= 1 else None
         t0 = rows.torque.start
         for i in range(self.n_knots):
@@ -173,25 +190,26 @@ class TaskRows:
             c[t0 + NJ * i:t0 + NJ * (i + 1)] = tau
         if jac is None:
             return TaskValues(c)
-        self._jacobian(jac, m, d, a, taus)
+        self._jacobian(jac, m, d, a, taus, u_in)
         if order < 2:
             return TaskValues(c, jac)
         assert cv is not None and lam is not None
-        return TaskValues(c, jac, self._hessian(cv, d, a, taus, lam))
+        return TaskValues(c, jac, self._hessian(cv, d, a, taus, lam, u_in))
 
     def _faces(self, ez: np.ndarray, lateral: np.ndarray) -> np.ndarray:
         """Face vectors a_f (..., F, 3) from the axes e_h (..., 3) and e_x, e_y (..., 2, 3)."""
-        return (self._kappa * ez[..., None, :]
+        return (self._kap_f[:, None] * ez[..., None, :]
                 - self._cos_f[:, None] * lateral[..., None, 0, :]
                 - self._sin_f[:, None] * lateral[..., None, 1, :])
 
     def _face_jacobian(self, axis_q: np.ndarray, lateral_q: np.ndarray) -> np.ndarray:
         """d a_f / dq (F, 3, 4) at one knot from d e_h / dq (3, 4) and d (e_x, e_y) / dq."""
-        return (self._kappa * axis_q[None] - self._cos_f[:, None, None] * lateral_q[None, 0]
+        return (self._kap_f[:, None, None] * axis_q[None]
+                - self._cos_f[:, None, None] * lateral_q[None, 0]
                 - self._sin_f[:, None, None] * lateral_q[None, 1])
 
     def _jacobian(self, jac: np.ndarray, m: FunnelMotion, d: np.ndarray, a: np.ndarray,
-                  taus: np.ndarray) -> None:
+                  taus: np.ndarray, u_in: np.ndarray) -> None:
         st, rows, i_to = self.settings, self.rows, self.i_release
         assert m.x_q is not None and m.xd_q is not None and m.xd_qd is not None
         assert m.xdd_q is not None and m.xdd_qd is not None and m.xdd_qdd is not None
@@ -200,6 +218,7 @@ class TaskRows:
         jac[r:r + 3, 0:NJ] = m.x_q[0]
         jac[r + 3:r + 6, 0:NJ], jac[r + 3:r + 6, NJ:2 * NJ] = m.xd_q[0], m.xd_qd[0]
         jac[r + 6:r + 9, :NS] = np.hstack([m.xdd_q[0], m.xdd_qd[0], m.xdd_qdd[0]])
+        jac[rows.align.start, 0:NJ] = u_in @ m.axis_q[0]
         for i in range(self.shape.n_carry):
             rel = m.xdd[i] - GRAVITY
             row = rows.carry.start + i
@@ -220,7 +239,7 @@ class TaskRows:
             jac[rr, NS * i:NS * i + NJ] = -aj @ m.x_q[i] + np.einsum("i,fil->fl", d[j], da)
 
     def _hessian(self, cv: FunnelCurvature, d: np.ndarray, a: np.ndarray, taus: np.ndarray,
-                 lam: np.ndarray) -> np.ndarray:
+                 lam: np.ndarray, u_in: np.ndarray) -> np.ndarray:
         """Hessian of ``lam . c`` over the stacked knot states (torque rows left out)."""
         st, rows, m = self.settings, self.rows, cv.motion
         assert m.x_q is not None and m.xdd_q is not None and m.xdd_qd is not None
@@ -233,6 +252,7 @@ class TaskRows:
         wl = np.zeros((k, 2, 3))
         lc = lam[rows.catch]
         wx[0], wv[0], wa[0] = lc[0:3], lc[3:6], lc[6:9]
+        we[0] += lam[rows.align.start] * u_in
         mu = np.zeros(k)
         mu[:self.shape.n_carry] = lam[rows.carry]
         wa += mu[:, None] * m.axis
@@ -249,7 +269,7 @@ class TaskRows:
             wv[i_to] += taus[j] * w_cone[j]
             wx[i] -= w_cone[j]
             # a_f is linear in the frame axes: sum_f nu_f d . d2 a_f
-            we[i] += self._kappa * nu[j].sum() * d[j]
+            we[i] += (nu[j] @ self._kap_f) * d[j]
             wl[i, 0] -= (nu[j] @ self._cos_f) * d[j]
             wl[i, 1] -= (nu[j] @ self._sin_f) * d[j]
         hq = cv.x_qq  # (K, 3, 4, 4) position Hessian H
@@ -288,3 +308,12 @@ class TaskRows:
             idx = np.concatenate([np.arange(c0, c0 + 2 * NJ), np.arange(NS * i, NS * i + NJ)])
             hess[np.ix_(idx, idx)] += local + local.T
         return hess
+
+
+def incoming_direction(problem: CatchThrowProblem) -> np.ndarray:
+    """(3,) unit vector from the catch point toward where the ball comes from (zero without a
+    predicted velocity: the alignment row is then free)."""
+    if problem.incoming is None:
+        return np.zeros(3)
+    v = np.asarray(problem.incoming, dtype=float)
+    return -v / float(np.linalg.norm(v))

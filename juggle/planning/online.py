@@ -6,15 +6,17 @@ selected (or None when no ball is to be caught). It runs the paper's policy:
 - **idle** (no plan, or the last one has ended): a selected ball gets a new plan from the
   arm's resting state;
 - **vacant** (the arm is approaching a catch): every new prediction of the same ball replans
-  the whole trajectory, warm-started from the current plan shifted in time, at most
-  ``planner.rate_hz`` times a second; a different ball gets a new plan;
+  the whole trajectory, warm-started from the current plan shifted in time; a different ball
+  gets a new plan;
 - **carry** (between catch and release): no replanning, the release happens as planned;
 - **recovery** (after the release): a new incoming ball cancels the follow-through and
   recovery and gets a new catch plan from the current state.
 
-Every plan starts where the controller will be when it takes effect: the current plan sampled
-``planner.latency`` after the call. A catch sooner than ``min_lead`` after that is not planned
-(too late), one later than ``max_lead`` waits for a better prediction. A failed plan never
+The planner runs at most ``planner.rate_hz`` times a second, whatever the reason (a replan, a
+new catch, a retry after a failed plan), so that an infeasible ball cannot take all the
+compute. Every plan starts where the controller will be when it takes effect: the current plan
+sampled ``planner.latency`` after the call. A catch sooner than ``min_lead`` after that is not
+planned (too late), one later than ``max_lead`` waits for a better prediction. A failed plan never
 replaces the current one: the arm keeps what it has (the count is in the statistics).
 """
 
@@ -37,11 +39,13 @@ RECOVERY = "recovery"
 
 @dataclass(frozen=True)
 class Prediction:
-    """The selected ball's predicted touchdown: ball id, time [s] and point (3,) [m]."""
+    """The selected ball's predicted touchdown: ball id, time [s], point (3,) [m] and, if known,
+    the ball's velocity there (3,) [m/s] (the catch then faces the ball)."""
 
     ball: int
     t: float
     point: np.ndarray
+    velocity: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -124,11 +128,12 @@ class OnlinePlanner:
         if lead > self.max_lead:
             self.stats.skipped_lead += 1
             return Decision(None, phase, f"catch in {lead:.3f} s: waiting for a closer one")
-        if same and now - self._last_solve < self.min_period:
+        if now - self._last_solve < self.min_period:  # replans and retries of failed plans
             self.stats.skipped_rate += 1
             return Decision(None, phase, "replanning rate limit")
         q, qd, qdd = self.state_at(t0)
-        problem = CatchThrowProblem(t0, q, qd, qdd, prediction.t, np.asarray(prediction.point))
+        problem = CatchThrowProblem(t0, q, qd, qdd, prediction.t, np.asarray(prediction.point),
+                                    incoming=prediction.velocity)
         plan = self.planner.plan(problem, warm=self.current if same else None)
         self._last_solve = now
         self.stats.solve_times.append(plan.stats.total_time)

@@ -41,6 +41,8 @@ class PlannerSettings:
     cone_time: float
     cos_cone: float
     cone_facets: int
+    cos_align: float
+    release_separation: float
     a_min: float
     jerk_weight: float
     flight_time: float
@@ -70,6 +72,8 @@ class PlannerSettings:
             shape=GridShape(p.n_approach, p.n_carry, p.n_recovery, p.n_cone),
             carry_time=p.carry_time, recovery_time=p.recovery_time, cone_time=p.cone_time,
             cos_cone=float(np.cos(np.deg2rad(p.cone_half_angle))), cone_facets=p.cone_facets,
+            cos_align=float(np.cos(np.deg2rad(p.catch_alignment))),
+            release_separation=p.release_separation,
             a_min=p.carry_acceleration,
             jerk_weight=p.jerk_weight, flight_time=cfg.throw.flight_time,
             target=np.array(cfg.throw.target), rest_q=np.array(cfg.robot.rest_q),
@@ -87,6 +91,8 @@ class CatchThrowProblem:
         t0: start time [s]. q0, qd0, qdd0: (4,) joint state at t0.
         t_catch: predicted touchdown time [s]. catch: (3,) touchdown point [m].
         target: (3,) ballistic target of the throw [m] (default: the settings' target).
+        incoming: (3,) the ball's velocity at the touchdown [m/s], or None; with it the funnel
+        axis at the catch must lie within the settings' alignment angle of ``-incoming``.
     """
 
     t0: float
@@ -96,6 +102,7 @@ class CatchThrowProblem:
     t_catch: float
     catch: np.ndarray
     target: np.ndarray | None = None
+    incoming: np.ndarray | None = None
 
     @property
     def start_state(self) -> np.ndarray:
@@ -119,7 +126,10 @@ def problem_error(problem: CatchThrowProblem, settings: PlannerSettings) -> str 
                                  "catch": problem.catch}
     if problem.target is not None:
         fields["target"] = problem.target
-    sizes = {"t0": 1, "t_catch": 1, "q0": 4, "qd0": 4, "qdd0": 4, "catch": 3, "target": 3}
+    if problem.incoming is not None:
+        fields["incoming"] = problem.incoming
+    sizes = {"t0": 1, "t_catch": 1, "q0": 4, "qd0": 4, "qdd0": 4, "catch": 3, "target": 3,
+             "incoming": 3}
     for name, value in fields.items():
         try:
             a = np.asarray(value, dtype=float).reshape(-1)
@@ -129,6 +139,8 @@ def problem_error(problem: CatchThrowProblem, settings: PlannerSettings) -> str 
             return f"{name} has {a.size} values, expected {sizes[name]}"
         if not np.all(np.isfinite(a)):
             return f"{name} = {np.array2string(a, precision=3)}: not finite"
+    if problem.incoming is not None and not np.linalg.norm(problem.incoming) > 1e-6:
+        return "incoming = 0: the ball's velocity at the touchdown has no direction"
     lim = settings.limits
     q = np.asarray(problem.q0, dtype=float)
     out = (q < lim.q_min - START_SLACK_Q) | (q > lim.q_max + START_SLACK_Q)

@@ -284,7 +284,7 @@ class CondensedQP:
             # same matrices (a second-order correction, a retry): no refactorisation
             self._solver.update(q=q, l=lq, u=uq)
         else:
-            self._solver.update(Px=px, Ax=ax, q=q, l=lq, u=uq)
+            _update_all(self._solver, px, ax, q, lq, uq)
         self._last_px, self._last_ax = px, ax
         solver = self._solver
         iters, run_time = 0, 0.0
@@ -376,3 +376,20 @@ def _kkt_ok(ax: np.ndarray, rows: np.ndarray, cols: np.ndarray, n_rows: int, x: 
     at_hi = hi - ax_x <= tol
     at_lo = ax_x - lo <= tol
     return bool(np.all(eq | ((y <= 1e-9) | at_hi) & ((y >= -1e-9) | at_lo)))
+
+
+def _update_all(solver: osqp.OSQP, px: np.ndarray, ax: np.ndarray, q: np.ndarray,
+                lq: np.ndarray, uq: np.ndarray) -> None:
+    """``solver.update(Px=..., Ax=..., q=..., l=..., u=...)``, raising when the new matrices
+    cannot be factorised. osqp 1.1's Python ``update`` drops the exit flag of the C
+    ``osqp_update_data_mat`` (it prints "new KKT matrix is not quasidefinite" and goes on with
+    a broken factorisation, whose ADMM iterates it may then report as solved); the extension
+    object it wraps returns that flag."""
+    ext = getattr(solver, "_solver", None)
+    if ext is None or not hasattr(ext, "update_data_mat"):
+        solver.update(Px=px, Ax=ax, q=q, l=lq, u=uq)
+        return
+    solver.update(q=q, l=lq, u=uq)
+    flag = ext.update_data_mat(P_x=px, P_i=None, A_x=ax, A_i=None)
+    if flag:
+        raise ValueError(f"OSQP could not factorise the updated KKT matrix (exit flag {flag})")

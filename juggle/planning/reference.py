@@ -16,6 +16,7 @@ import numpy as np
 
 from juggle.model.robot import RobotModel
 from juggle.planning import hull
+from juggle.planning.constraints import incoming_direction
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import (
     Q_MARGIN,
@@ -146,6 +147,7 @@ class ReferenceSolver:
         u = ca.MX.sym("u", NJ, n)
         p_s0, p_catch, p_target = ca.MX.sym("s0", NS), ca.MX.sym("catch", 3), ca.MX.sym("b", 3)
         p_h = ca.MX.sym("h", n)
+        p_u, p_free = ca.MX.sym("u_in", 3), ca.MX.sym("align_free", 1)
         g, lbg, ubg = [], [], []
 
         def add(expr, lo, hi):
@@ -175,8 +177,10 @@ class ReferenceSolver:
         def motion(k: int):
             return self.model.motion(s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k])
 
-        x, xd, xdd, _ = motion(shape.k_catch)
+        x, xd, xdd, e_td = motion(shape.k_catch)
         add(ca.vertcat(x - p_catch, xd, xdd), 0.0, 0.0)
+        # the catch alignment; without a predicted velocity u_in = 0 and align_free = 2 lifts it
+        add(ca.dot(e_td, p_u) + p_free, st.cos_align, np.inf)
         gv = ca.DM(GRAVITY)
         for k in shape.carry_knots:
             _, _, xdd_k, e_k = motion(k)
@@ -194,13 +198,14 @@ class ReferenceSolver:
             for th in theta:
                 face = kappa * rot[:, 2] - np.cos(th) * rot[:, 0] - np.sin(th) * rot[:, 1]
                 add(ca.dot(face, d), 0.0, np.inf)
+            add(ca.dot(rot[:, 2], d) - 0.5 * st.release_separation * tau * tau, 0.0, np.inf)
         for k in range(shape.k_catch, shape.k_release + shape.n_cone + 1):
             tq = self.model.inverse(s[:NJ, k], s[NJ:2 * NJ, k], s[2 * NJ:, k])
             add(tq, -TORQUE_MARGIN * lim.tau_max, TORQUE_MARGIN * lim.tau_max)
         # our layout is [s_0..s_N (12 each), u_0..u_{N-1}]; casadi reshapes column-major,
         # which for a (12, N+1) matrix is exactly knot after knot
         zvar = ca.vertcat(ca.reshape(s, -1, 1), ca.reshape(u, -1, 1))
-        par = ca.vertcat(p_s0, p_catch, p_target, p_h)
+        par = ca.vertcat(p_s0, p_catch, p_target, p_h, p_u, p_free)
         box_lo = np.concatenate([lim.q_min + Q_MARGIN, -SPEED_MARGIN * lim.qd_max, -lim.qdd_max])
         box_hi = np.concatenate([lim.q_max - Q_MARGIN, SPEED_MARGIN * lim.qd_max, lim.qdd_max])
         self._lbx = np.concatenate([np.tile(box_lo, n + 1), np.tile(-lim.qddd_max, n)])
@@ -218,12 +223,15 @@ class ReferenceSolver:
 
     def _params(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
         target = self.settings.target if problem.target is None else problem.target
-        return np.concatenate([problem.start_state, problem.catch, target, grid.h])
+        free = 2.0 if problem.incoming is None else 0.0
+        return np.concatenate([problem.start_state, problem.catch, target, grid.h,
+                               incoming_direction(problem), [free]])
 
     def constraints(self, z: np.ndarray, problem: CatchThrowProblem,
                     grid: TimeGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The constraint values g(z) and their bounds (lbg, ubg), in the NLP's row order:
-        init, continuity, final, hull, catch, carry, release, cone, torque."""
+        init, continuity, final, hull, catch, align, carry, release, cone (with the
+        separation), torque."""
         return (np.array(self._g(z, self._params(problem, grid))).ravel(), self._lbg,
                 self._ubg)
 

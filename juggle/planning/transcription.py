@@ -18,7 +18,8 @@ hull       12 (N-1) the inner Bernstein points of each joint's position (within 
                     and speed (98.5 % of the limit) at knots 1 .. N - 1
                     (:mod:`juggle.planning.hull`): with the knots, the limits hold between
                     the knots too
-task       m        the nonlinear rows of :mod:`juggle.planning.constraints`
+task       m        the nonlinear rows of :mod:`juggle.planning.constraints` (catch, catch
+                    alignment, carry, release, cone and separation, torque)
 ========== ======== =========================================================================
 
 and the cost ``sum_k int |qdd|^2 + lambda |u_k|^2 dt``, integrated exactly. The SQP solves this
@@ -99,7 +100,7 @@ class Transcription:
         c = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
         rlo, rhi = self.rows.bounds(problem)
         v = np.maximum(rlo - c, 0.0) + np.maximum(c - rhi, 0.0)
-        for name in ("catch", "carry", "release", "cone", "torque"):
+        for name in ("catch", "align", "carry", "release", "cone", "torque"):
             out[name] = float(v[getattr(self.rows.rows, name)].max(initial=0.0))
         return out
 

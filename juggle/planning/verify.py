@@ -16,6 +16,7 @@ import numpy as np
 from juggle.model.chain import ChainKinematics
 from juggle.model.dynamics import Dynamics
 from juggle.model.kinematics import Kinematics
+from juggle.planning.constraints import incoming_direction
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from juggle.planning.trajectory import NJ, JointTrajectory
 from juggle.tracking.ballistics import GRAVITY
@@ -32,7 +33,7 @@ _SLACK = 1e-3
 TASK_TOLERANCE = {
     "catch_position": 1e-4, "catch_velocity": 1e-3, "catch_acceleration": 1e-2,
     "release_acceleration": 1e-2, "release_target": 1e-3, "carry": 0.5, "cone": 0.02,
-    "rest": 1e-4,
+    "separation": 1e-3, "catch_alignment": 1e-4, "rest": 1e-4,
 }
 _APART = 1e-9  # [m]: ball and funnel origin closer than this have no direction (round-off)
 
@@ -44,6 +45,7 @@ class Verification:
     Hard limits are relative excesses (0.01 = 1 % over the limit); task constraints are in
     their own units: catch position [m], velocity [m/s], acceleration [m/s^2]; carry [m/s^2]
     below a_min; release acceleration [m/s^2] and landing miss [m]; cone [rad] beyond alpha;
+    separation [m] short of a_sep tau^2 / 2; catch alignment (cosine) short of cos(beta);
     rest [rad or rad/s].
     """
 
@@ -125,6 +127,14 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     cos = (d[apart] * m.axis[~in_carry][apart]).sum(axis=1) / dist[apart]
     angle = np.arccos(np.clip(cos, -1.0, 1.0))
     ex["cone"] = float(np.max(angle - np.arccos(settings.cos_cone))) if angle.size else -np.inf
+    rise = (d * m.axis[~in_carry]).sum(axis=1)  # how far the ball is above the funnel origin
+    need_rise = 0.5 * settings.release_separation * tau[:, 0] ** 2
+    ex["separation"] = float(np.max(need_rise - rise)) if rise.size else -np.inf
+    if problem.incoming is None:
+        ex["catch_alignment"] = -np.inf
+    else:
+        axis_td = kin.pose(traj.sample(t_td)[0]).axis
+        ex["catch_alignment"] = float(settings.cos_align - axis_td @ incoming_direction(problem))
     end = traj.states[-1]
     ex["rest"] = float(max(np.abs(end[:NJ] - settings.rest_q).max(), np.abs(end[NJ:]).max()))
     return Verification(ex, int(t.size))

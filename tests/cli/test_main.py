@@ -23,9 +23,11 @@ def juggle(*args, check=False):
 def test_help_lists_only_working_commands():
     out = juggle("--help", check=True).stdout
     assert "config" in out and "model" in out
-    assert "track" in out and "plan" in out
-    for absent in ("sim ", "run ", "replay", "sweep"):
-        assert absent not in out.split("positional arguments")[1].split("options")[0]
+    assert "track" in out and "plan" in out and "sim" in out and "sweep" in out
+    listed = out.split("positional arguments")[1].split("options")[0]
+    commands = [line.split()[0] for line in listed.splitlines() if line.startswith("    ")]
+    for absent in ("run", "replay"):
+        assert absent not in commands
 
 
 @pytest.mark.parametrize(

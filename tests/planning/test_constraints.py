@@ -26,7 +26,8 @@ def _point(robot, rows, rng):
     taus = 0.06 * (np.arange(1, n + 1) / n) ** 2
     rest = np.array(CFG.robot.rest_q)
     problem = CatchThrowProblem(0.0, rest, np.zeros(4), np.zeros(4), 0.6,
-                                np.array([0.45, 0.0, 1.0]))
+                                np.array([0.45, 0.0, 1.0]),
+                                incoming=np.array([-0.9, -1.2, -4.4]))  # with the align row
     return states, taus, problem
 
 

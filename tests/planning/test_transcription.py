@@ -1,6 +1,8 @@
 """The NLP as stated: our rows equal the CasADi reference's rows, and the CasADi model equals
 Pinocchio."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -27,7 +29,7 @@ def _problem():
 def test_reference_rows_equal_ours(robot, planner, rng):
     from juggle.planning.reference import ReferenceSolver
 
-    pr = _problem()
+    pr = replace(_problem(), incoming=np.array([-1.0, -1.2, -4.4]))  # with the alignment row
     grid = planner.grid_for(pr)
     u = planner.fit_jerks(pr, grid, planner.initial_states(pr, grid))
     u = u + rng.normal(scale=50.0, size=u.shape)

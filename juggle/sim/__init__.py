@@ -1,0 +1,1 @@
+"""The MuJoCo simulation: scene, simulated motion capture, scripted partner, lockstep session."""

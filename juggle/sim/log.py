@@ -1,0 +1,110 @@
+"""The log of a simulated session: one directory, files written as things happen.
+
+``<logging.dir>/sim-<UTC start time>-s<seed>/`` holds
+
+- ``config.yaml``: the resolved configuration of the run;
+- ``events.jsonl``: the tracker's phase events, one JSON object per line (t, track, old, new,
+  cause), appended and flushed as they happen, so that the file is readable after a crash;
+- ``throws.jsonl``: the ground truth of every partner throw once its outcome is decided;
+- ``summary.json``: the session summary (``juggle sim --json`` prints the same), written at the
+  end.
+
+:func:`load_session_log` reads a directory back (plain dicts and lists).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import IO
+
+import yaml
+
+from juggle.config import Config, plain
+from juggle.errors import JuggleError
+from juggle.sim.truth import ThrowRecord
+from juggle.tracking.events import PhaseEvent
+
+
+class LogError(JuggleError):
+    """A log directory cannot be written or read."""
+
+
+def event_record(e: PhaseEvent) -> dict[str, object]:
+    """A phase event as a JSON-friendly dict."""
+    return {"t": round(e.t, 4), "track": e.track,
+            "old": None if e.old is None else e.old.value,
+            "new": None if e.new is None else e.new.value, "cause": e.cause}
+
+
+class SessionLog:
+    """Writes one session's log directory; use as a context manager."""
+
+    def __init__(self, root: str | Path, cfg: Config, seed: int, name: str = "sim") -> None:
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+        base = Path(root) / f"{name}-{stamp}-s{seed}"
+        path, k = base, 1
+        while path.exists():
+            k += 1
+            path = base.with_name(f"{base.name}-{k}")
+        try:
+            path.mkdir(parents=True)
+            with (path / "config.yaml").open("w") as f:
+                yaml.safe_dump(plain(cfg), f, sort_keys=False, default_flow_style=None)
+            self._events: IO[str] = (path / "events.jsonl").open("w")
+            self._throws: IO[str] = (path / "throws.jsonl").open("w")
+        except OSError as exc:
+            raise LogError(f"cannot write the session log under {root}: {exc}") from None
+        self.path = path
+
+    def event(self, e: PhaseEvent) -> None:
+        self._events.write(json.dumps(event_record(e)) + "\n")
+        self._events.flush()
+
+    def throw(self, rec: ThrowRecord) -> None:
+        self._throws.write(json.dumps(rec.as_dict()) + "\n")
+        self._throws.flush()
+
+    def summary(self, summary: dict[str, object]) -> None:
+        with (self.path / "summary.json").open("w") as f:
+            json.dump(summary, f, indent=2)
+            f.write("\n")
+
+    def close(self) -> None:
+        for f in (self._events, self._throws):
+            if not f.closed:
+                f.close()
+
+    def __enter__(self) -> SessionLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def load_session_log(path: str | Path) -> dict[str, object]:
+    """A session log directory as ``{"config", "events", "throws", "summary"}``; a truncated last
+    line (a crash mid-write) is skipped, a missing summary is None."""
+    p = Path(path)
+    if not (p / "events.jsonl").is_file():
+        raise LogError(f"{p}: not a session log (no events.jsonl)")
+
+    def lines(name: str) -> list[dict]:
+        out = []
+        with (p / name).open() as f:
+            for line in f:
+                try:
+                    out.append(json.loads(line))
+                except json.JSONDecodeError:
+                    continue
+        return out
+
+    summary = None
+    if (p / "summary.json").is_file():
+        with (p / "summary.json").open() as f:
+            summary = json.load(f)
+    with (p / "config.yaml").open() as f:
+        config = yaml.safe_load(f)
+    return {"config": config, "events": lines("events.jsonl"),
+            "throws": lines("throws.jsonl"), "summary": summary}

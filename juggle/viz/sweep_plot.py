@@ -1,0 +1,109 @@
+"""Figures of the ablation sweep: the paper's Fig. 5 (success and streaks against frequency) and
+Fig. 6 (top-down maps of the partner's target touchdown points, coloured by success)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from juggle.config import Config
+from juggle.sim.sweep import PointResult
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Path) -> Path:
+    """Robot-side success rate per throw and expected streak length against throw frequency,
+    collisions on and off (paper Fig. 5)."""
+    plt = _plt()
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True)
+    for on, style in ((True, "o-"), (False, "s--")):
+        rows = sorted((r.point.frequency, r.summary) for r in results
+                      if r.point.collisions is on)
+        if not rows:
+            continue
+        f = np.array([x for x, _ in rows])
+        rate = np.array([np.nan if s["robot_success_rate"] is None
+                         else 100.0 * s["robot_success_rate"] for _, s in rows])
+        streak = np.array([np.nan if s["expected_streak"] is None else s["expected_streak"]
+                           for _, s in rows])
+        label = "ball-ball collisions " + ("on" if on else "off")
+        ax1.plot(f, rate, style, label=label)
+        ax2.plot(f, streak, style, label=label)
+    cycle = cfg.partner.cycle_time
+    for n in range(1, 5):
+        for ax in (ax1, ax2):
+            ax.axvline(n / cycle, color="0.8", lw=0.8, zorder=0)
+        ax1.text(n / cycle, 101, f"{n} ball{'s' if n > 1 else ''}", ha="center", va="bottom",
+                 fontsize=8, color="0.4")
+    ax1.set_ylabel("robot-side success per throw [%]")
+    ax1.set_ylim(0, 108)
+    ax1.legend(loc="lower left")
+    ax1.grid(alpha=0.3)
+    ax2.set_ylabel("expected success streak [throws]")
+    ax2.set_xlabel("partner throw frequency toward the robot [Hz]")
+    ax2.set_yscale("log")
+    ax2.grid(alpha=0.3, which="both")
+    throws = max(r.summary["throws_to_robot"] for r in results)
+    fig.suptitle(f"Simulated success against throw frequency ({throws} throws per point)")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return out
+
+
+def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
+                      frequencies: tuple[float, float] | None = None) -> Path:
+    """Top-down maps of the partner's target touchdown points, green for a robot-side success
+    and red for a failure, collisions on (left) and off (right), pooled over the points whose
+    frequency lies in ``frequencies`` [Hz] (default: every point; the paper pools the 3-ball
+    regime), with the workspace polygon and the robot's base (paper Fig. 6)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 5.0), sharex=True, sharey=True)
+    poly = np.array(cfg.catch.workspace)
+    for ax, on in zip(axes, (True, False), strict=True):
+        pts, ok = [], []
+        for r in results:
+            p = r.point
+            if p.collisions is not on:
+                continue
+            if frequencies is not None and not frequencies[0] <= p.frequency <= frequencies[1]:
+                continue
+            for t in r.throws:
+                if t["outcome"] is None:
+                    continue
+                pts.append(t["target"][:2])
+                ok.append(t["outcome"] == "success")
+        closed = np.vstack([poly, poly[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], "k-", lw=1, label="reachable workspace")
+        ax.plot(0.0, 0.0, "k^", ms=9, label="robot base")
+        if pts:
+            a, k = np.array(pts), np.array(ok)
+            ax.scatter(a[k, 0], a[k, 1], s=10, c="tab:green", label=f"success ({k.sum()})")
+            ax.scatter(a[~k, 0], a[~k, 1], s=14, c="tab:red", marker="x",
+                       label=f"failure ({(~k).sum()})")
+            rate = 100.0 * k.mean()
+            ax.set_title(f"collisions {'on' if on else 'off'}: {rate:.1f} % of {k.size}")
+        else:
+            ax.set_title(f"collisions {'on' if on else 'off'}: no throws")
+        ax.set_xlabel("x [m] (forward)")
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    axes[0].set_ylabel("y [m] (left)")
+    span = "" if frequencies is None else f", {frequencies[0]:.2f}-{frequencies[1]:.2f} Hz"
+    fig.suptitle(f"Partner target touchdown points on the catch plane{span}")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return out
