@@ -21,9 +21,11 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # as the juggle command does (juggle/cli/main.py)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from benchmarks._timing import machine_reference_us
+from benchmarks._timing import machine_reference_us  # noqa: E402
 
 AVAILABLE = sorted(
     p.stem for p in (Path(__file__).resolve().parent / "benchmarks").glob("*.py")

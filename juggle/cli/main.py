@@ -6,13 +6,21 @@ on stderr with exit status 2; there is no traceback for a user mistake.
 
 from __future__ import annotations
 
-import argparse
-import sys
-from collections.abc import Sequence
+import os
 
-from juggle import __version__
-from juggle.errors import JuggleError
-from juggle.viz.gl import ensure_gl_backend
+# One BLAS thread: the planner's matrices are small (120 x 120) and extra BLAS threads only
+# contend, with each other and with parallel sweep workers (a replan script ran 2.9 s with one
+# thread, 3.3 s with two; two sessions side by side ran 4x slower). Must precede numpy's import.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+
+from juggle import __version__  # noqa: E402
+from juggle.errors import JuggleError  # noqa: E402
+from juggle.viz.gl import ensure_gl_backend  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
 import sys
@@ -82,6 +83,8 @@ def _run(args: argparse.Namespace) -> int:
         log = None if args.no_log else stack.enter_context(
             SessionLog(cfg.logging.dir, cfg, settings.seed))
         session = Session(cfg, robot, settings, log=log)
+        if log is not None:
+            log.session(dataclasses.asdict(settings))
         hooks: list[Callable[[Session], object]] = []
         if args.record is not None:
             from juggle.viz.video import VideoRecorder

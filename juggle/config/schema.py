@@ -145,8 +145,9 @@ class PartnerConfig:
         None, "Throws toward the robot per second [Hz]; null: balls.count / cycle_time.", gt=0
     )
     cycle_time: float = setting(
-        2.6, "Time one ball takes for a full cycle (two flights and two dwells) [s]; sets the "
-        "default frequency.", gt=0
+        3.66, "Time one ball takes for a full cycle (two flights and two dwells) [s]; sets the "
+        "default frequency balls / cycle_time. 3.66 s: the paper's human partners threw a "
+        "3-ball pattern every 1.22 s (Table II), 0.82 Hz.", gt=0
     )
     timing_sigma: float = setting(
         0.05, "Standard deviation of the interval between throws [s] (clipped at 3 sigma).", ge=0
@@ -318,8 +319,15 @@ class PlannerConfig:
                                 gt=0.05, le=2.0)
     recovery_time: float = setting(0.6, "Release to rest at robot.rest_q [s].", gt=0.1, le=3.0)
     cone_time: float = setting(
-        0.06, "Clean-release window epsilon [s]: the ball must stay in the funnel's cone this "
-        "long after release.", gt=0, le=0.3,
+        0.1, "Clean-release window epsilon [s]: the ball must stay in the funnel's cone this "
+        "long after release (0.1 s: until it is out of the funnel; after 0.06 s a ball thrown "
+        "from the rear of the workspace was still in it, and the funnel overtook it).",
+        gt=0, le=0.3,
+    )
+    follow_through: float = setting(
+        0.25, "After a release the plan runs at least this long before a new catch may replace "
+        "its recovery [s]: the thrown ball must be out of the funnel first (at least "
+        "cone_time).", gt=0, le=1.0,
     )
     cone_half_angle: float = setting(
         27.0, "Half opening angle of the release cone [deg] (the funnel: 27).", gt=0, lt=90
@@ -376,6 +384,10 @@ class PlannerConfig:
             raise ConfigError(f"{_join(prefix, 'cone_time')} = {self.cone_time:g}: must be "
                               f"below {_join(prefix, 'recovery_time')} = "
                               f"{self.recovery_time:g}")
+        if self.follow_through < self.cone_time:
+            raise ConfigError(f"{_join(prefix, 'follow_through')} = {self.follow_through:g}: "
+                              f"must be at least {_join(prefix, 'cone_time')} = "
+                              f"{self.cone_time:g}")
         if self.min_lead >= self.max_lead:
             raise ConfigError(f"{_join(prefix, 'min_lead')} = {self.min_lead:g}: must be below "
                               f"{_join(prefix, 'max_lead')} = {self.max_lead:g}")
@@ -424,14 +436,14 @@ class SweepConfig:
     """The paper's simulation ablation (IV-B): throw frequency x ball-ball collisions."""
 
     frequencies: tuple[float, ...] = setting(
-        (0.38, 0.5, 0.65, 0.77, 0.95, 1.15, 1.35, 1.54), "Throw frequencies toward the robot "
-        "[Hz]; the default spans the 1- to 4-ball regimes (n / partner.cycle_time).",
-        min_length=1, gt=0,
+        (0.27, 0.4, 0.5, 0.55, 0.65, 0.82, 0.95, 1.09), "Throw frequencies toward the robot "
+        "[Hz]; the default spans the 1- to 4-ball regimes (n / partner.cycle_time: 0.27, "
+        "0.55, 0.82, 1.09 Hz).", min_length=1, gt=0,
     )
     throws: int = setting(500, "Partner throws per point (the paper: 500).", ge=1)
     workers: int = setting(0, "Worker processes; 0: one per CPU.", ge=0)
     quick_frequencies: tuple[float, ...] = setting(
-        (0.38, 1.15), "Frequencies of `juggle sweep --quick` [Hz].", min_length=1, gt=0
+        (0.27, 0.82), "Frequencies of `juggle sweep --quick` [Hz].", min_length=1, gt=0
     )
     quick_throws: int = setting(6, "Throws per point of `juggle sweep --quick`.", ge=1)
 

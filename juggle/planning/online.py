@@ -7,10 +7,13 @@ selected (or None when no ball is to be caught). It runs the paper's policy:
   arm's resting state;
 - **vacant** (the arm is approaching a catch): every new prediction of the same ball replans
   the whole trajectory, warm-started from the current plan shifted in time; a different ball
-  gets a new plan;
+  gets a new plan, unless the planned catch is closer than ``min_lead``: then the arm is
+  committed (the tracker labels a ball that is about to land in the funnel Held by Robot a
+  moment early, and the selection moves on to the next ball);
 - **carry** (between catch and release): no replanning, the release happens as planned;
-- **recovery** (after the release): a new incoming ball cancels the follow-through and
-  recovery and gets a new catch plan from the current state.
+- **recovery** (after the release): a new incoming ball cancels the recovery and gets a new
+  catch plan from the current state, once the follow-through (``planner.follow_through``
+  after the release: the thrown ball leaves the funnel) has run.
 
 The planner runs at most ``planner.rate_hz`` times a second, whatever the reason (a replan, a
 new catch, a retry after a failed plan), so that an infeasible ball cannot take all the
@@ -80,6 +83,7 @@ class OnlinePlanner:
         self.min_period = 1.0 / p.rate_hz
         self.latency = p.latency
         self.min_lead = p.min_lead
+        self.follow_through = p.follow_through
         self.max_lead = p.max_lead
         self.rest = np.array(cfg.robot.rest_q)
         self.current: Plan | None = None
@@ -118,9 +122,15 @@ class OnlinePlanner:
         if phase == CARRY:
             return Decision(None, phase, "carrying: the release happens as planned")
         same = phase == VACANT and prediction.ball == self.ball
+        traj = self.trajectory
+        if phase == VACANT and not same and traj is not None and \
+                traj.t_catch - now < self.min_lead:
+            return Decision(None, phase, "committed to the imminent catch")
         if phase == RECOVERY and prediction.ball == self.ball:
             return Decision(None, phase, "the ball just thrown")
         t0 = now + self.latency
+        if phase == RECOVERY and traj is not None and t0 < traj.t_release + self.follow_through:
+            return Decision(None, phase, "follow-through: the thrown ball is leaving the funnel")
         lead = prediction.t - t0
         if lead < self.min_lead:
             self.stats.skipped_lead += 1

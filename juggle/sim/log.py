@@ -3,6 +3,8 @@
 ``<logging.dir>/sim-<UTC start time>-s<seed>/`` holds
 
 - ``config.yaml``: the resolved configuration of the run;
+- ``session.json``: what the session runs (balls, throws, frequency, seed, collisions), from
+  the command line and the configuration;
 - ``events.jsonl``: the tracker's phase events, one JSON object per line (t, track, old, new,
   cause), appended and flushed as they happen, so that the file is readable after a crash;
 - ``throws.jsonl``: the ground truth of every partner throw once its outcome is decided;
@@ -66,6 +68,11 @@ class SessionLog:
         self._throws.write(json.dumps(rec.as_dict()) + "\n")
         self._throws.flush()
 
+    def session(self, settings: dict[str, object]) -> None:
+        with (self.path / "session.json").open("w") as f:
+            json.dump(settings, f, indent=2)
+            f.write("\n")
+
     def summary(self, summary: dict[str, object]) -> None:
         with (self.path / "summary.json").open("w") as f:
             json.dump(summary, f, indent=2)
@@ -84,8 +91,8 @@ class SessionLog:
 
 
 def load_session_log(path: str | Path) -> dict[str, object]:
-    """A session log directory as ``{"config", "events", "throws", "summary"}``; a truncated last
-    line (a crash mid-write) is skipped, a missing summary is None."""
+    """A session log directory as ``{"config", "session", "events", "throws", "summary"}``; a
+    truncated last line (a crash mid-write) is skipped, a missing summary or session is None."""
     p = Path(path)
     if not (p / "events.jsonl").is_file():
         raise LogError(f"{p}: not a session log (no events.jsonl)")
@@ -100,11 +107,15 @@ def load_session_log(path: str | Path) -> dict[str, object]:
                     continue
         return out
 
+    session = None
+    if (p / "session.json").is_file():
+        with (p / "session.json").open() as f:
+            session = json.load(f)
     summary = None
     if (p / "summary.json").is_file():
         with (p / "summary.json").open() as f:
             summary = json.load(f)
     with (p / "config.yaml").open() as f:
         config = yaml.safe_load(f)
-    return {"config": config, "events": lines("events.jsonl"),
+    return {"config": config, "session": session, "events": lines("events.jsonl"),
             "throws": lines("throws.jsonl"), "summary": summary}

@@ -13,7 +13,8 @@ from juggle.control.controller import HOLDING, TRACKING
 from juggle.planning.trajectory import JointTrajectory, transition
 
 CFG = Config()
-SET = replace(ControllerSettings.from_config(CFG), friction_speed=None)  # the paper's law
+SET = replace(ControllerSettings.from_config(CFG), friction_speed=None,
+              payload_mass=0.0)  # the paper's law: inverse dynamics and PD only
 WITH_FRICTION = ControllerSettings.from_config(CFG)  # the default: Coulomb friction feedforward
 DT = SET.period  # 0.002 s, the MuJoCo model's timestep too
 REST = np.array(CFG.robot.rest_q)
@@ -492,3 +493,27 @@ def test_safe_stop_at_full_speed_ends_still_then_idle(robot, mj_model, event, re
     # every command of the run was finite and within the limits
     taus = np.array([cmd.tau for *_, cmd in log])
     assert np.all(np.isfinite(taus)) and np.all(np.abs(taus) <= TAU_MAX)
+
+
+def test_payload_feedforward_only_during_the_carry(robot):
+    """Between the trajectory's catch and release the feedforward also accelerates the seated
+    ball: J^T m (xdd - g) at the funnel origin; outside that span it is absent."""
+    from juggle.model.kinematics import Kinematics
+    from juggle.tracking.ballistics import GRAVITY
+
+    base = swing()
+    traj = JointTrajectory(base.knots, base.states, base.jerks, 0.2, 0.5)  # carry 0.2-0.5 s
+    loaded = replace(SET, payload_mass=0.115)
+    kin = Kinematics(robot)
+    for t, inside in ((0.237, True), (0.6, False), (0.15, False)):
+        q_d, qd_d, qdd_d = traj.sample(t)
+        plain = Controller(robot, SET).step(t, q_d, qd_d, t, traj).tau
+        with_ball = Controller(robot, loaded).step(t, q_d, qd_d, t, traj).tau
+        extra = with_ball - plain
+        if inside:
+            jac = kin.fk_jacobian(q_d)[2][:3]
+            force = 0.115 * (kin.state(q_d, qd_d, qdd_d).xdd - GRAVITY)
+            np.testing.assert_allclose(extra, jac.T @ force, atol=1e-9)
+            assert np.abs(extra).max() > 0.1  # [N m]: not negligible at the shoulder
+        else:
+            np.testing.assert_array_equal(extra, 0.0)

@@ -57,17 +57,35 @@ def test_no_replanning_during_the_carry(planner):
     assert online.current is plan
 
 
-def test_new_ball_during_recovery_cancels_it(planner):
+def test_new_ball_during_recovery_cancels_it_after_the_follow_through(planner):
     online = OnlinePlanner(planner, CFG)
     plan = online.update(0.0, _catch(0.7)).plan
-    t = plan.trajectory.t_release + 0.1
+    other = np.array([0.4, -0.1, CFG.catch.plane_z])
+    early = plan.trajectory.t_release + 0.05  # the thrown ball is still in the funnel
+    d = online.update(early, Prediction(2, early + 0.65, other))
+    assert d.plan is None and d.phase == RECOVERY and "follow-through" in d.reason
+    t = plan.trajectory.t_release + CFG.planner.follow_through  # t0 = t + latency: past it
     assert online.update(t, _catch(t + 0.6)).plan is None  # the ball just thrown
-    d = online.update(t, Prediction(2, t + 0.65, np.array([0.4, -0.1, CFG.catch.plane_z])))
+    d = online.update(t, Prediction(2, t + 0.65, other))
     assert d.plan is not None and online.ball == 2
     start = d.plan.trajectory.states[0]
     q, qd, qdd = plan.trajectory.sample(t + CFG.planner.latency)
     np.testing.assert_allclose(start, np.concatenate([q, qd, qdd]), atol=1e-12)
     assert np.abs(start[4:8]).max() > 0.1  # mid-recovery: the arm is moving
+
+
+def test_an_imminent_catch_is_not_given_up_for_another_ball(planner):
+    """Near the catch the tracker labels the landing ball Held by Robot and selects the next
+    one: the arm stays committed to the catch it is about to make."""
+    online = OnlinePlanner(planner, CFG)
+    plan = online.update(0.0, _catch(0.7)).plan
+    other = Prediction(2, 1.5, np.array([0.4, -0.1, CFG.catch.plane_z]))
+    late = plan.trajectory.t_catch - 0.5 * CFG.planner.min_lead
+    d = online.update(late, other)
+    assert d.plan is None and d.phase == VACANT and "imminent" in d.reason
+    assert online.current is plan and online.ball == 1
+    early = 0.3  # the catch is 0.4 s away: another ball may still take over
+    assert online.update(early, other).plan is not None and online.ball == 2
 
 
 def test_leads_outside_the_window_are_not_planned(planner):

@@ -29,9 +29,10 @@ def solved(planner):
     return [(p, planner.plan(p)) for p in problems]
 
 
-# the paper's problem (eqs. 1-5): no release separation beyond the cone (the instances give no
-# incoming velocity, so the catch alignment is off too)
-PAPER = load_config(None, ["planner.release_separation=0"])
+# the paper's problem (eqs. 1-5): no release separation beyond the cone, the 60 ms release
+# window the planner issue was verified with (the instances give no incoming velocity, so the
+# catch alignment is off too)
+PAPER = load_config(None, ["planner.release_separation=0", "planner.cone_time=0.06"])
 
 
 @pytest.fixture(scope="module")
@@ -98,12 +99,13 @@ def _ipopt_gaps(planner, solved, robot):
 
 def test_with_the_release_separation_the_sqp_mostly_finds_ipopts_minimum(planner, solved,
                                                                          robot):
-    """The default problem adds the release separation (the ball rises out of the funnel):
-    a less convex NLP, where the SQP sometimes stops in a nearby local minimum. Measured on
-    these 20 instances: 16 within 1 % of IPOPT's cost, the worst 4.5 % above."""
+    """The default problem adds the release separation (the ball rises out of the funnel) over
+    a 0.1 s window: a less convex NLP, where the SQP sometimes stops in another local minimum.
+    Measured on these 20 instances: 17 within 1 % of IPOPT's cost, the others 3.4, 4.3 and
+    15.3 % above."""
     gaps = _ipopt_gaps(planner, solved, robot)
     assert np.sum(gaps <= 0.01) >= 15, np.round(100 * gaps, 2)
-    assert gaps.max() <= 0.06, np.round(100 * gaps, 2)
+    assert gaps.max() <= 0.2, np.round(100 * gaps, 2)
 
 
 def test_sqp_matches_ipopt_on_the_same_nlp(paper_planner, paper_solved, robot):

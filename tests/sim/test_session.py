@@ -67,6 +67,10 @@ def test_json_output_is_one_object(capsys, tmp_path):
     assert data["robot_success_rate"] == 1.0
     log = load_session_log(data["log"])
     assert log["summary"]["throws_to_robot"] == 1
+    session = log["session"]
+    assert (session["balls"], session["throws"], session["seed"]) == (1, 1, 3)
+    assert session["collisions"] is True
+    assert session["frequency"] == pytest.approx(data["frequency"], abs=1e-4)
     assert [t["outcome"] for t in log["throws"]] == [SUCCESS]
     assert any(e["new"] == "held_by_robot" for e in log["events"])
 
