@@ -1,6 +1,8 @@
 """``juggle sweep``: the paper's ablation, throw frequency x ball-ball collisions, in parallel.
 
-Writes ``sweep.csv`` (one row per point), ``throws.csv`` (one row per throw), ``results.json``
+Writes ``points/*.json`` (each point as soon as it finishes, so an interrupted sweep keeps
+what it ran), ``sweep.csv`` (one row per point), ``throws.csv`` (one row per throw),
+``results.json``
 and the figures ``success_over_frequency.png`` (paper Fig. 5) and ``success_maps.png`` (Fig. 6)
 to ``--out`` (default ``<logging.dir>/sweep-<UTC time>``).
 """
@@ -35,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from juggle.sim.sweep import PointResult, run_sweep, sweep_points, write_csv
+    from juggle.sim.sweep import PointResult, run_sweep, save_point, sweep_points, write_csv
     from juggle.viz.sweep_plot import plot_success_maps, plot_success_over_frequency
 
     if args.throws is not None and args.throws < 1:
@@ -58,6 +60,7 @@ def _run(args: argparse.Namespace) -> int:
 
         def done(r: PointResult) -> None:
             p, s = r.point, r.summary
+            save_point(r, out / "points")  # each point on disk as it finishes
             rate = s["robot_success_rate"]
             progress.console.print(
                 f"{p.frequency:.2f} Hz, collisions {'on ' if p.collisions else 'off'}: "

@@ -91,6 +91,20 @@ def run_sweep(cfg: Config, points: list[SweepPoint], workers: int = 0,
     return [out[p] for p in points]
 
 
+def save_point(result: PointResult, out_dir: Path) -> Path:
+    """One finished point as ``<out_dir>/<frequency>Hz-collisions-<on|off>.json``."""
+    import json
+
+    p = result.point
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{p.frequency:.3f}Hz-collisions-{'on' if p.collisions else 'off'}.json"
+    with path.open("w") as f:
+        json.dump({"point": {"frequency": p.frequency, "collisions": p.collisions,
+                             "balls": p.balls, "throws": p.throws, "seed": p.seed},
+                   "summary": result.summary, "throws": result.throws}, f)
+    return path
+
+
 POINT_COLUMNS = ("frequency", "collisions", "balls", "throws_to_robot", "robot_catches",
                  "robot_success_rate", "expected_streak", "max_streak", "speed_factor",
                  "wall_time")
