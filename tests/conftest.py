@@ -3,11 +3,13 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # as the juggle command does (juggle/cli/main.py)
 
-import numpy as np
-import pytest
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
-from juggle.model.robot import load_robot
+from juggle.model.robot import load_robot  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -167,6 +167,8 @@ class Session:
         self.ball_mass = cfg.balls.mass
         self.radius = cfg.balls.radius
         self.region = (np.array(cfg.partner.region_min), np.array(cfg.partner.region_max))
+        self._region = (tuple(cfg.partner.region_min), tuple(cfg.partner.region_max))
+        self._spots: list[list[float]] = []
         self.where = np.full(pool, PARKED)
         self.on_floor_since = np.full(pool, np.nan)
         self.records: list[ThrowRecord] = []
@@ -291,14 +293,27 @@ class Session:
                 self.where[fresh] = PARTNER
                 self._place(fresh, self.partner.spot(0), np.zeros(3))
         step = HAND_SPEED * self.dt
-        for ball, spot in self.partner.spots().items():
-            p = self.ball_position(ball)
-            gap = spot - p
-            dist = float(np.linalg.norm(gap))
+        qpos = self.data.qpos
+        for k, ball in enumerate(self.partner.hand):
+            spot = self._spot(k)
+            a = int(self.scene.ball_qpos[ball])
+            x, y, z = qpos[a:a + 3].tolist()
+            gx, gy, gz = spot[0] - x, spot[1] - y, spot[2] - z
+            dist = math.sqrt(gx * gx + gy * gy + gz * gz)
+            if dist == 0.0:
+                continue  # resting at its spot (gravity compensated, zero velocity)
             if dist <= step:
-                self._place(ball, spot, np.zeros(3))
+                self._place(ball, np.array(spot), np.zeros(3))
             else:
-                self._place(ball, p + gap * (step / dist), gap * (HAND_SPEED / dist))
+                f, v = step / dist, HAND_SPEED / dist
+                self._place(ball, np.array([x + gx * f, y + gy * f, z + gz * f]),
+                            np.array([gx * v, gy * v, gz * v]))
+
+    def _spot(self, k: int) -> list[float]:
+        """The partner's k-th hand spot as floats (cached)."""
+        while len(self._spots) <= k:
+            self._spots.append(self.partner.spot(len(self._spots)).tolist())
+        return self._spots[k]
 
     # ------------------------------------------------------------------ sensing, tracking
     def _expose(self, t: float) -> None:
@@ -369,22 +384,25 @@ class Session:
     def _truth(self, t: float) -> None:
         if self.scene.collisions:
             self._collisions()
-        funnel = self.funnel_position()
-        lo, hi = self.region
+        fx, fy, fz = self.data.site_xpos[self.scene.funnel_site].tolist()
+        (lx, ly, lz), (hx, hy, hz) = self._region
+        qpos, qvel = self.data.qpos, self.data.qvel
+        r2 = FUNNEL_RADIUS * FUNNEL_RADIUS
         for b in np.flatnonzero(self.where == FREE).tolist():
-            p = self.ball_position(b)
+            a = int(self.scene.ball_qpos[b])
+            x, y, z = qpos[a:a + 3].tolist()
             rec = self.active.get(b)
             if rec is not None:
-                rec.in_funnel(t, float(np.linalg.norm(p - funnel)) < FUNNEL_RADIUS)
-            v0 = self.scene.ball_qvel[b]
-            vz = float(self.data.qvel[v0 + 2])
-            if bool(np.all(p >= lo) and np.all(p <= hi)) and vz < 0.0:
+                dx, dy, dz = x - fx, y - fy, z - fz
+                rec.in_funnel(t, dx * dx + dy * dy + dz * dz < r2)
+            vz = float(qvel[int(self.scene.ball_qvel[b]) + 2])
+            if lx <= x <= hx and ly <= y <= hy and lz <= z <= hz and vz < 0.0:
                 if rec is not None:
                     rec.reached_partner(t)
                     self._decided(b, rec)
                 self._to_partner(b)
                 continue
-            if p[2] < self.radius + FLOOR_CONTACT or abs(p[0]) > 10.0 or abs(p[1]) > 10.0:
+            if z < self.radius + FLOOR_CONTACT or abs(x) > 10.0 or abs(y) > 10.0:
                 if rec is not None:
                     rec.fell(t)
                     self._decided(b, rec)
