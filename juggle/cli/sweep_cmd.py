@@ -19,7 +19,9 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from juggle.cli.common import add_config_args, config_from_args
+from juggle.config import Config
 from juggle.errors import JuggleError
+from juggle.sim.sweep import PointResult
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,20 +33,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, metavar="N",
                    help="worker processes (sweep.workers; 0: one per CPU)")
     p.add_argument("--out", type=Path, metavar="DIR", help="output directory")
+    p.add_argument("--replot", type=Path, metavar="DIR",
+                   help="run nothing: write the CSV files and figures again from the points "
+                        "saved in DIR/points (e.g. of an interrupted sweep)")
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from juggle.sim.sweep import PointResult, run_sweep, save_point, sweep_points, write_csv
-    from juggle.viz.sweep_plot import plot_success_maps, plot_success_over_frequency
+    from juggle.sim.sweep import load_points, run_sweep, save_point, sweep_points
 
     if args.throws is not None and args.throws < 1:
         raise JuggleError(f"--throws {args.throws}: must be at least 1")
     if args.workers is not None and args.workers < 0:
         raise JuggleError(f"--workers {args.workers}: must be >= 0")
     cfg = config_from_args(args)
+    if args.replot is not None:
+        results = load_points(args.replot / "points")
+        _write(results, cfg, args.out or args.replot, None)
+        return 0
     points = sweep_points(cfg, args.quick)
     if args.throws is not None:
         points = [replace(p, throws=args.throws) for p in points]
@@ -69,7 +77,15 @@ def _run(args: argparse.Namespace) -> int:
             progress.advance(task)
 
         results = run_sweep(cfg, points, workers, done)
-    wall = time.perf_counter() - start
+    _write(results, cfg, out, time.perf_counter() - start)
+    return 0
+
+
+def _write(results: list[PointResult], cfg: Config, out: Path, wall: float | None) -> None:
+    """CSV files, results.json, the figures and the table of a finished (or replotted) sweep."""
+    from juggle.sim.sweep import write_csv
+    from juggle.viz.sweep_plot import plot_success_maps, plot_success_over_frequency
+
     points_csv, throws_csv = write_csv(results, out)
     fig5 = plot_success_over_frequency(results, cfg, out / "success_over_frequency.png")
     fig6 = plot_success_maps(results, cfg, out / "success_maps.png")
@@ -77,7 +93,8 @@ def _run(args: argparse.Namespace) -> int:
         json.dump({"wall_time": wall, "points": [
             {"frequency": r.point.frequency, "collisions": r.point.collisions,
              "balls": r.point.balls, "summary": r.summary} for r in results]}, f, indent=1)
-    table = Table(title=f"Sweep: {len(points)} points in {wall:.0f} s", title_justify="left")
+    took = "" if wall is None else f" in {wall:.0f} s"
+    table = Table(title=f"Sweep: {len(results)} points{took}", title_justify="left")
     for col in ("frequency [Hz]", "balls", "collisions", "throws", "success", "exp. streak"):
         table.add_column(col, justify="right")
     for r in results:
@@ -89,4 +106,3 @@ def _run(args: argparse.Namespace) -> int:
                       "-" if streak is None else f"{streak:.1f}")
     Console().print(table)
     Console().print(f"wrote {points_csv}, {throws_csv}, {fig5}, {fig6}")
-    return 0

@@ -18,6 +18,11 @@ from pathlib import Path
 from typing import Any
 
 from juggle.config import Config
+from juggle.errors import JuggleError
+
+
+class SweepError(JuggleError):
+    """Saved sweep points cannot be read."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +108,26 @@ def save_point(result: PointResult, out_dir: Path) -> Path:
                              "balls": p.balls, "throws": p.throws, "seed": p.seed},
                    "summary": result.summary, "throws": result.throws}, f)
     return path
+
+
+def load_points(points_dir: Path) -> list[PointResult]:
+    """The points saved by :func:`save_point` in ``points_dir``, by frequency, collisions on
+    first; a file that cannot be read raises :class:`SweepError` naming it."""
+    import json
+
+    out = []
+    for path in sorted(Path(points_dir).glob("*.json")):
+        try:
+            d = json.loads(path.read_text())
+            p = d["point"]
+            point = SweepPoint(float(p["frequency"]), bool(p["collisions"]), int(p["balls"]),
+                               int(p["throws"]), int(p["seed"]))
+            out.append(PointResult(point, d["summary"], d["throws"]))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise SweepError(f"{path}: not a sweep point ({exc})") from None
+    if not out:
+        raise SweepError(f"{points_dir}: no sweep points (*.json)")
+    return sorted(out, key=lambda r: (r.point.frequency, not r.point.collisions))
 
 
 POINT_COLUMNS = ("frequency", "collisions", "balls", "throws_to_robot", "robot_catches",

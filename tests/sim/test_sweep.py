@@ -74,3 +74,16 @@ def test_a_tiny_sweep_end_to_end(tmp_path, capsys):
     assert len(list((out / "points").glob("*.json"))) == 2
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert {r["collisions"] for r in rows} == {"True", "False"}
+    again = tmp_path / "again"
+    assert main(["sweep", "--replot", str(out), "--out", str(again)]) == 0
+    assert list(csv.DictReader((again / "sweep.csv").open())) == rows
+    assert (again / "success_maps.png").is_file()
+
+
+def test_replot_of_a_broken_points_dir_is_one_line_error(tmp_path, capsys):
+    (tmp_path / "points").mkdir()
+    assert main(["sweep", "--replot", str(tmp_path)]) == 2
+    assert "no sweep points" in capsys.readouterr().err
+    (tmp_path / "points" / "x.json").write_text('{"point": {"frequency": ')
+    assert main(["sweep", "--replot", str(tmp_path)]) == 2
+    assert "x.json: not a sweep point" in capsys.readouterr().err
