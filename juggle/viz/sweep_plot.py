@@ -62,11 +62,14 @@ def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Pa
 
 
 def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
-                      frequencies: tuple[float, float] | None = None) -> Path:
+                      balls: int | None = 3) -> Path:
     """Top-down maps of the partner's target touchdown points, green for a robot-side success
-    and red for a failure, collisions on (left) and off (right), pooled over the points whose
-    frequency lies in ``frequencies`` [Hz] (default: every point; the paper pools the 3-ball
-    regime), with the workspace polygon and the robot's base (paper Fig. 6)."""
+    and red for a failure, collisions on (left) and off (right), pooled over the points of the
+    ``balls``-ball regime (the paper pools the 3-ball frequencies; every point when None or
+    when the sweep has none of that regime), with the workspace polygon and the robot's base
+    (paper Fig. 6)."""
+    if balls is not None and not any(r.point.balls == balls for r in results):
+        balls = None
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 5.0), sharex=True, sharey=True)
     poly = np.array(cfg.catch.workspace)
@@ -76,7 +79,7 @@ def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
             p = r.point
             if p.collisions is not on:
                 continue
-            if frequencies is not None and not frequencies[0] <= p.frequency <= frequencies[1]:
+            if balls is not None and p.balls != balls:
                 continue
             for t in r.throws:
                 if t["outcome"] is None:
@@ -98,9 +101,11 @@ def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
         ax.set_xlabel("x [m] (forward)")
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8)
     axes[0].set_ylabel("y [m] (left)")
-    span = "" if frequencies is None else f", {frequencies[0]:.2f}-{frequencies[1]:.2f} Hz"
+    pooled = [r.point.frequency for r in results if balls is None or r.point.balls == balls]
+    span = (f", {balls}-ball regime" if balls is not None else ", all points") + \
+        f" ({min(pooled):.2f}-{max(pooled):.2f} Hz)"
     fig.suptitle(f"Partner target touchdown points on the catch plane{span}")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
