@@ -7,13 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from juggle.config.schema import Config
-from juggle.errors import JuggleError
 from juggle.sim.scene import setting_spec
-from juggle.viz.gl import ensure_gl_backend
-
-
-class RenderError(JuggleError):
-    """Offscreen rendering is not available (no OpenGL backend) or failed."""
+from juggle.viz.gl import ensure_gl_backend, open_renderer, setting_camera
 
 
 def render_setting_png(
@@ -32,18 +27,8 @@ def render_setting_png(
     data.qpos[:4] = q
     mujoco.mj_forward(model, data)
     width, height = size
-    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    try:
-        renderer = mujoco.Renderer(model, height, width)
-    except Exception as exc:  # mujoco raises plain Exception subclasses for GL failures
-        raise RenderError(
-            f"cannot render offscreen ({exc}); set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
-        ) from None
-    cam = mujoco.MjvCamera()
-    cam.lookat[:] = [0.75, 0.35, 0.95]
-    cam.distance, cam.azimuth, cam.elevation = 3.6, 105.0, -16.0
-    renderer.update_scene(data, cam)
+    renderer = open_renderer(model, width, height)
+    renderer.update_scene(data, setting_camera())
     image = renderer.render()
     renderer.close()
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -28,16 +28,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from juggle.errors import JuggleError
-from juggle.viz.gl import ensure_gl_backend
-from juggle.viz.scene import RenderError
+from juggle.viz.gl import open_renderer, setting_camera
 
 if TYPE_CHECKING:
     import mujoco
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
-# The camera of render_setting_png in juggle/viz/scene.py: arm and partner region in view.
-SETTING_LOOKAT = (0.75, 0.35, 0.95)  # [m]
-SETTING_DISTANCE, SETTING_AZIMUTH, SETTING_ELEVATION = 3.6, 105.0, -16.0  # [m], [deg], [deg]
 CLOSE_TIMEOUT = 60.0  # [s] that close() waits for ffmpeg to finish the file
 _EPS_FRAMES = 1e-6  # slack in frames: t = k / fps summed from 1 ms steps still counts as frame k
 
@@ -60,16 +56,6 @@ def check_video_path(path: str | Path) -> str:
         )
     return suffix[1:]
 
-
-def setting_camera() -> mujoco.MjvCamera:
-    """A fixed free camera looking at the arm and the partner (as in the setting PNG)."""
-    import mujoco
-
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = SETTING_LOOKAT
-    cam.distance, cam.azimuth, cam.elevation = SETTING_DISTANCE, SETTING_AZIMUTH, SETTING_ELEVATION
-    return cam
 
 
 class VideoRecorder:
@@ -241,19 +227,11 @@ def _ffmpeg_exe() -> str:
 
 
 def _open_renderer(model: mujoco.MjModel, width: int, height: int, shadows: bool) -> Any:
-    """A ``mujoco.Renderer`` as in juggle/viz/scene.py: GL backend first, buffer enlarged."""
-    ensure_gl_backend()
+    """:func:`juggle.viz.gl.open_renderer` with shadows on or off (kept across frames)."""
     import mujoco
 
-    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    try:
-        renderer = mujoco.Renderer(model, height, width)
-    except Exception as exc:  # mujoco raises plain Exception subclasses for GL failures
-        raise RenderError(
-            f"cannot render offscreen ({exc}); set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
-        ) from None
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows  # kept across frames
+    renderer = open_renderer(model, width, height)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
     return renderer
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from juggle.model.robot import load_mujoco
-from juggle.viz.scene import RenderError
+from juggle.viz.gl import RenderError
 from juggle.viz.video import VideoError, VideoRecorder, check_video_path
 
 FPS = 30.0
