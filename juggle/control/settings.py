@@ -13,19 +13,13 @@ import numpy as np
 
 from juggle.config.schema import Config
 from juggle.errors import JuggleError
-from juggle.model.limits import JointLimits
+from juggle.model.limits import JointLimits, frozen_array
 
 N_JOINTS = 4
 
 
 class ControlError(JuggleError):
     """The controller's settings are inconsistent (raised at construction, never per tick)."""
-
-
-def _frozen(values: tuple[float, ...] | np.ndarray) -> np.ndarray:
-    a = np.array(values, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -70,7 +64,7 @@ class ControllerSettings:
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd", "stop_damping"):
-            value = _frozen(getattr(self, name))
+            value = frozen_array(getattr(self, name))
             if value.shape != (N_JOINTS,):
                 raise ControlError(f"controller {name}: expected {N_JOINTS} values, "
                                    f"got shape {value.shape}")
@@ -90,9 +84,9 @@ class ControllerSettings:
         """The controller settings of a configuration (``control`` and ``robot.limits``)."""
         c = cfg.control
         return cls(
-            rate_hz=c.rate_hz, kp=_frozen(c.kp), kd=_frozen(c.kd),
+            rate_hz=c.rate_hz, kp=frozen_array(c.kp), kd=frozen_array(c.kd),
             limits=JointLimits.from_config(cfg.robot.limits), stale_after=c.stale_after,
-            velocity_margin=c.velocity_margin, stop_damping=_frozen(c.stop_damping),
+            velocity_margin=c.velocity_margin, stop_damping=frozen_array(c.stop_damping),
             still_speed=c.still_speed, still_time=c.still_time, stop_timeout=c.stop_timeout,
             hold_time=c.hold_time, max_rejected=max(1, round(c.stale_after * c.rate_hz)),
             friction_speed=c.friction_speed,

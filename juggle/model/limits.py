@@ -9,7 +9,8 @@ import numpy as np
 from juggle.config.schema import LimitsConfig
 
 
-def _frozen(values: tuple[float, ...]) -> np.ndarray:
+def frozen_array(values: tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """A read-only float array of ``values`` (settings are immutable values)."""
     a = np.array(values, dtype=float)
     a.setflags(write=False)
     return a
@@ -35,7 +36,7 @@ class JointLimits:
     @classmethod
     def from_config(cls, cfg: LimitsConfig) -> JointLimits:
         """Build from the ``robot.limits`` section."""
-        return cls(**{f.name: _frozen(getattr(cfg, f.name)) for f in fields(cls)})
+        return cls(**{f.name: frozen_array(getattr(cfg, f.name)) for f in fields(cls)})
 
     def table(self) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
         """Rows (quantity, unit, lower, upper) for printing."""

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -92,7 +92,6 @@ class SessionResult:
     controller: dict[str, Any]
     tracker: dict[str, Any]
     partner_skipped: int = 0
-    notes: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """The session summary as a JSON-friendly dict (see ``juggle sim --json``)."""
@@ -166,7 +165,6 @@ class Session:
         self.drag_k = cfg.balls.drag_k
         self.ball_mass = cfg.balls.mass
         self.radius = cfg.balls.radius
-        self.region = (np.array(cfg.partner.region_min), np.array(cfg.partner.region_max))
         self._region = (tuple(cfg.partner.region_min), tuple(cfg.partner.region_max))
         self._spots: list[list[float]] = []
         self.where = np.full(pool, PARKED)

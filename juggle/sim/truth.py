@@ -18,7 +18,7 @@ reported beside it):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -62,7 +62,6 @@ class ThrowRecord:
     t_left: float | None = None
     outcome: str | None = None
     t_end: float | None = None
-    notes: list[str] = field(default_factory=list)
 
     @property
     def caught(self) -> bool:
