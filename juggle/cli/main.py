@@ -24,7 +24,15 @@ from juggle.viz.gl import ensure_gl_backend  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from juggle.cli import config_cmd, model_cmd, plan_cmd, sim_cmd, sweep_cmd, track_cmd
+    from juggle.cli import (
+        config_cmd,
+        model_cmd,
+        plan_cmd,
+        run_cmd,
+        sim_cmd,
+        sweep_cmd,
+        track_cmd,
+    )
 
     parser = argparse.ArgumentParser(
         prog="juggle",
@@ -38,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan_cmd.register(sub)
     sim_cmd.register(sub)
     sweep_cmd.register(sub)
+    run_cmd.register(sub)
     return parser
 
 

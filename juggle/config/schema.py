@@ -459,6 +459,89 @@ class LoggingConfig:
 
 
 @dataclass(frozen=True)
+class RuntimeConfig:
+    """The live system of `juggle run`: processes, watchdogs and safe stop."""
+
+    mocap_source: str = setting(
+        "sim", "Where the mocap process gets frames: sim (the simulated cameras of the sim "
+        "process).", choices=("sim",),
+    )
+    robot: str = setting(
+        "sim", "The robot backend of the control process: sim (the simulated WAM of the sim "
+        "process).", choices=("sim",),
+    )
+    sim_cpu: int = setting(0, "CPU of the sim process (-1: any).", ge=-1)
+    mocap_cpu: int = setting(0, "CPU of the mocap process (-1: any).", ge=-1)
+    tracking_cpu: int = setting(0, "CPU of the tracking process (-1: any).", ge=-1)
+    planning_cpu: int = setting(1, "CPU of the planning process (-1: any).", ge=-1)
+    control_cpu: int = setting(1, "CPU of the control process (-1: any).", ge=-1)
+    logger_cpu: int = setting(0, "CPU of the logger process (-1: any).", ge=-1)
+    control_priority: int = setting(
+        80, "SCHED_FIFO priority of the control process (0: the normal scheduler). Without "
+        "the privilege the process runs normally, with a warning.", ge=0, le=99,
+    )
+    sim_priority: int = setting(
+        70, "SCHED_FIFO priority of the sim process, the simulated robot (0: normal).",
+        ge=0, le=99,
+    )
+    lock_memory: bool = setting(
+        True, "Lock the memory of the control and sim processes (mlockall) where permitted."
+    )
+    watchdog_periods: int = setting(
+        50, "A process that has not beaten for this many of its periods is stalled: the run "
+        "stops safely (periods: sim 1 ms, control 1/control.rate_hz, mocap 1/mocap.rate_hz, "
+        "tracking 1/mocap.rate_hz, planning 1/planner.rate_hz, logger 20 ms) ...", ge=2,
+    )
+    watchdog_min: float = setting(
+        0.25, "... but never sooner than after this long [s] (this VM stalls for tens of "
+        "ms when both cores are busy).", gt=0,
+    )
+    start_timeout: float = setting(
+        120.0, "The processes must all be ready this long after their start [s].", gt=0
+    )
+    stop_timeout: float = setting(
+        5.0, "The arm must reach idle this long after a safe stop is ordered [s]; then the "
+        "processes are stopped anyway.", gt=0,
+    )
+    join_timeout: float = setting(
+        5.0, "A process that has not exited this long after the shutdown is killed [s].", gt=0
+    )
+    robot_watchdog: float = setting(
+        0.05, "The simulated WAM idles the arm (zero torque) when its newest command is older "
+        "than this [s], as the real WAM's safety module does.", gt=0,
+    )
+    planner_silence: float = setting(
+        0.5, "The control process holds the last setpoint when the planning process has not "
+        "beaten for this long [s] ...", gt=0,
+    )
+    planner_timeout: float = setting(
+        2.0, "... and stops the arm safely after this long [s].", gt=0
+    )
+    invalid_frames: int = setting(
+        100, "This many mocap frames in a row with non-finite markers are a fault of the mocap "
+        "stream: the run stops safely (single bad frames are rejected and counted).", ge=1,
+    )
+    plan_latency_max: float = setting(
+        0.35, "Live plans start after the measured solve time (p90 of the last 20 solves, at "
+        "least planner.latency), at most this long after the prediction [s].", gt=0,
+    )
+    ring_seconds: float = setting(
+        8.0, "Each ring channel holds this long of its stream [s] (a logger stalled for less "
+        "loses nothing).", gt=0,
+    )
+    dashboard_hz: float = setting(4.0, "Refresh rate of the dashboard [Hz].", gt=0, le=30)
+    status_every: float = setting(
+        2.0, "`--headless`: seconds between status lines [s].", gt=0
+    )
+    inject: str = setting(
+        "", "Fault injection for tests: mocap_nan (the mocap stream turns to NaN), "
+        "planner_error (the planner raises), or empty (none).",
+        choices=("", "mocap_nan", "planner_error"),
+    )
+    inject_at: float = setting(2.0, "Run time of the injected fault [s].", ge=0)
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration."""
 
@@ -475,3 +558,4 @@ class Config:
     sim: SimConfig = section(SimConfig, "The simulation.")
     sweep: SweepConfig = section(SweepConfig, "The ablation sweep of `juggle sweep`.")
     logging: LoggingConfig = section(LoggingConfig, "Run logs.")
+    runtime: RuntimeConfig = section(RuntimeConfig, "The live system (`juggle run`).")

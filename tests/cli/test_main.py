@@ -26,8 +26,8 @@ def test_help_lists_only_working_commands():
     assert "track" in out and "plan" in out and "sim" in out and "sweep" in out
     listed = out.split("positional arguments")[1].split("options")[0]
     commands = [line.split()[0] for line in listed.splitlines() if line.startswith("    ")]
-    for absent in ("run", "replay"):
-        assert absent not in commands
+    assert "run" in commands
+    assert "replay" not in commands
 
 
 @pytest.mark.parametrize(

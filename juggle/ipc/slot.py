@@ -1,0 +1,107 @@
+"""A single-writer latest-value slot (a seqlock): the channel for states.
+
+Layout: a 64-byte header whose first word is the stamp, then one record. The writer makes the
+stamp odd, copies the record in, and makes it even again (``stamp = 2 seq``). A reader reads
+the stamp, copies the record and reads the stamp again; an odd or changed stamp means a write
+overlapped the copy, and it tries again. The writer never waits for anyone.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from juggle.ipc.layout import HEADER_BYTES, ChannelError
+from juggle.ipc.segment import Segment
+
+READ_TRIES = 200  # overlapped copies before a read falls back to the previous one
+_VIEWS = ("_hdr", "_rec")  # the views of the segment, deleted by close()
+
+
+def slot_bytes(dtype: np.dtype) -> int:
+    """Segment size [bytes] of a slot of records of ``dtype``."""
+    return HEADER_BYTES + dtype.itemsize
+
+
+class Slot:
+    """The latest record of one writer. ``writer=True`` for the one process that writes."""
+
+    def __init__(self, segment: Segment, dtype: np.dtype, writer: bool) -> None:
+        self.segment = segment
+        self.dtype = dtype
+        self.writer = writer
+        self._hdr = segment.array(np.uint64, 8, 0)
+        self._rec = segment.array(dtype, 1, HEADER_BYTES)
+        self._seq = int(self._hdr[0]) // 2  # a writer continues the count
+        self.staging = np.zeros(1, dtype=dtype)  # the writer fills this, then publishes
+        self.torn_retries = 0  # reader: copies that overlapped a write
+        self.busy = 0  # reads that fell back to the previous copy (writer preempted mid-write)
+        self._last: np.void | None = None
+
+    if not TYPE_CHECKING:  # hidden from mypy, which would give every unknown attribute its type
+        def __getattr__(self, name):
+            # reached only for a missing attribute: a view after close(), or a real typo
+            if name in _VIEWS:
+                raise ChannelError(f"channel {self.segment.label}: closed")
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def name(self) -> str:
+        return self.segment.label
+
+    @property
+    def seq(self) -> int:
+        """The sequence number of the latest complete record (0: none yet)."""
+        return int(self._hdr[0]) // 2
+
+    def publish(self, t: float, record: np.ndarray | None = None) -> int:
+        """Write ``record`` (default: :attr:`staging`) with time ``t`` [s]; returns its seq."""
+        if not self.writer:
+            raise ChannelError(f"channel {self.name}: this end only reads")
+        rec = self.staging if record is None else record
+        n = self._seq + 1
+        rec["seq"] = n
+        rec["t"] = t
+        hdr = self._hdr
+        hdr[0] = 2 * n - 1  # odd: writing
+        self._rec[0] = rec[0] if rec.ndim else rec
+        hdr[0] = 2 * n  # even: complete
+        self._seq = n  # counted once written: a publish that failed (closed end) is not
+        return n
+
+    def read(self) -> np.void | None:
+        """A copy of the latest complete record, or None if nothing was published yet.
+
+        Never blocks: if every one of :data:`READ_TRIES` copies overlapped a write (the
+        writer was preempted in the middle of one), it returns the previous consistent copy
+        this end read (None if there is none) and counts it in :attr:`busy`; the caller sees
+        the old ``seq`` and ``t``, i.e. a stale value."""
+        hdr, rec = self._hdr, self._rec
+        for _ in range(READ_TRIES):
+            s1 = int(hdr[0])
+            if s1 == 0:
+                return None
+            if s1 & 1:
+                self.torn_retries += 1
+                continue
+            out = rec[0].copy()
+            if int(hdr[0]) == s1:
+                self._last = out
+                return out
+            self.torn_retries += 1
+        self.busy += 1
+        return self._last
+
+    def read_new(self, after: int) -> np.void | None:
+        """The latest record if its seq is above ``after``, else None (cheap when unchanged)."""
+        if int(self._hdr[0]) // 2 <= after:
+            return None
+        return self.read()
+
+    def close(self) -> None:
+        """Drop the views and detach (idempotent); using this end afterwards raises
+        :class:`ChannelError`."""
+        for view in _VIEWS:
+            vars(self).pop(view, None)
+        self.segment.close()

@@ -1,0 +1,161 @@
+"""Library values to channel records and back: tracker outputs, events, plans, throws.
+
+Pure functions on numpy records (the ``staging`` record of a writer, or a record read back), so
+the live processes, the logger, the loader and the replay share one encoding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from juggle.planning.online import Prediction
+from juggle.planning.trajectory import JointTrajectory
+from juggle.runtime.records import MAX_MARKERS, MAX_TRACKS, text, untext
+from juggle.sim.truth import ThrowRecord
+from juggle.tracking.ballistics import Touchdown
+from juggle.tracking.events import FlightSummary, PhaseEvent, TrackerOutput
+from juggle.tracking.phases import Phase
+
+PHASES = tuple(Phase)  # codes: index in this tuple; -1 for None
+_NAN3 = np.full(3, np.nan)
+
+
+def phase_code(p: Phase | None) -> int:
+    return -1 if p is None else PHASES.index(p)
+
+
+def phase_of(code: int) -> Phase | None:
+    return None if code < 0 else PHASES[code]
+
+
+# -- frames ----------------------------------------------------------------------------------
+
+def encode_frame(rec: np.ndarray, t_frame: float, markers: np.ndarray) -> None:
+    """Fill a frame record with ``markers`` (M, 3) [m] exposed at ``t_frame`` [s]; beyond
+    :data:`MAX_MARKERS` the rest are dropped."""
+    m = np.asarray(markers, dtype=float).reshape(-1, 3)[:MAX_MARKERS]
+    rec["t_frame"] = t_frame
+    rec["n"] = len(m)
+    out = rec["markers"][0]
+    out[:] = np.nan
+    out[:len(m)] = m
+
+
+def frame_markers(rec: np.void | np.ndarray) -> np.ndarray:
+    """The markers (M, 3) of a frame record."""
+    n = int(np.clip(rec["n"], 0, MAX_MARKERS))
+    return np.array(rec["markers"][:n], dtype=float)
+
+
+# -- tracker outputs -------------------------------------------------------------------------
+
+def encode_balls(rec: np.ndarray, out: TrackerOutput, frame_seq: int,
+                 funnel: np.ndarray | None) -> None:
+    """Fill a ``balls`` record from one tracker output (the first :data:`MAX_TRACKS` balls)."""
+    rec["t_frame"] = out.t
+    rec["frame_seq"] = frame_seq
+    rec["accepted"] = out.accepted
+    rec["funnel"] = _NAN3 if funnel is None else funnel
+    balls = out.balls[:MAX_TRACKS]
+    rec["n"] = len(balls)
+    ids, phases = rec["id"][0], rec["phase"][0]
+    pos, vel = rec["pos"][0], rec["vel"][0]
+    ids[:], phases[:], pos[:], vel[:] = -1, -1, np.nan, np.nan
+    for i, b in enumerate(balls):
+        ids[i], phases[i] = b.id, phase_code(b.phase)
+        pos[i], vel[i] = b.position, b.velocity
+    rec["selected"] = -1 if out.selected is None else out.selected
+    td = out.selected_touchdown
+    rec["has_td"] = td is not None
+    if td is None:
+        rec["td_t"], rec["td_pos"], rec["td_vel"] = np.nan, _NAN3, _NAN3
+        rec["td_std_xy"], rec["td_std_t"] = np.nan, np.nan
+    else:
+        rec["td_t"], rec["td_pos"], rec["td_vel"] = td.t, td.position, td.velocity
+        rec["td_std_xy"], rec["td_std_t"] = td.std_xy, td.std_t
+
+
+def prediction_of(rec: np.void | np.ndarray) -> Prediction | None:
+    """The planner's input in a ``balls`` record: the selected ball's touchdown, or None."""
+    if int(rec["selected"]) < 0 or not bool(rec["has_td"]):
+        return None
+    return Prediction(int(rec["selected"]), float(rec["td_t"]),
+                      np.array(rec["td_pos"], dtype=float), np.array(rec["td_vel"], dtype=float))
+
+
+# -- events ----------------------------------------------------------------------------------
+
+def encode_event(rec: np.ndarray, e: PhaseEvent) -> None:
+    rec["t_event"], rec["track"] = e.t, e.track
+    rec["old"], rec["new"] = phase_code(e.old), phase_code(e.new)
+    rec["cause"] = text(e.cause or "", 24)
+    f = e.flight
+    rec["has_flight"] = f is not None
+    if f is None:
+        rec["f_has_td"] = False
+        return
+    rec["f_t_start"], rec["f_t_end"] = f.t_start, f.t_end
+    rec["f_origin"], rec["f_velocity"] = f.origin, f.velocity
+    rec["f_apex_z"], rec["f_samples"] = f.apex_z, f.samples
+    rec["f_has_td"] = f.touchdown is not None
+    if f.touchdown is not None:
+        td = f.touchdown
+        rec["f_td"] = np.concatenate([[td.t], td.position, td.velocity, td.std_xy])
+        rec["f_td_std_t"] = td.std_t
+
+
+def decode_event(rec: np.void) -> PhaseEvent:
+    flight = None
+    if bool(rec["has_flight"]):
+        td = None
+        if bool(rec["f_has_td"]):
+            v = np.array(rec["f_td"], dtype=float)
+            td = Touchdown(float(v[0]), v[1:4], v[4:7], v[7:9], float(rec["f_td_std_t"]))
+        flight = FlightSummary(float(rec["f_t_start"]), float(rec["f_t_end"]),
+                               np.array(rec["f_origin"], dtype=float),
+                               np.array(rec["f_velocity"], dtype=float),
+                               float(rec["f_apex_z"]), td, int(rec["f_samples"]))
+    cause = untext(rec["cause"]) or None
+    return PhaseEvent(float(rec["t_event"]), int(rec["track"]), phase_of(int(rec["old"])),
+                      phase_of(int(rec["new"])), cause, flight)
+
+
+# -- plans -----------------------------------------------------------------------------------
+
+def encode_plan(rec: np.ndarray, traj: JointTrajectory) -> None:
+    """Fill a plan record with ``traj`` (knots beyond the record's size raise ValueError)."""
+    k = len(traj.knots)
+    size = rec["knots"].shape[-1]
+    if k > size:
+        raise ValueError(f"a plan of {k} knots does not fit the channel's {size}")
+    rec["n"] = k
+    rec["t_catch"], rec["t_release"] = traj.t_catch, traj.t_release
+    kn, st, jk = rec["knots"][0], rec["states"][0], rec["jerks"][0]
+    kn[:], st[:], jk[:] = np.nan, np.nan, np.nan
+    kn[:k], st[:k], jk[:k - 1] = traj.knots, traj.states, traj.jerks
+
+
+def decode_plan(rec: np.void) -> JointTrajectory:
+    """The trajectory in a plan record (ValueError if the record is malformed)."""
+    k = int(rec["n"])
+    if not 2 <= k <= rec["knots"].shape[-1]:
+        raise ValueError(f"plan record with {k} knots")
+    knots = np.array(rec["knots"][:k], dtype=float)
+    if not (np.all(np.isfinite(knots)) and np.all(np.diff(knots) > 0)):
+        raise ValueError("plan record with knot times not finite and increasing")
+    return JointTrajectory(knots, np.array(rec["states"][:k], dtype=float),
+                           np.array(rec["jerks"][:k - 1], dtype=float),
+                           float(rec["t_catch"]), float(rec["t_release"]))
+
+
+# -- throws ----------------------------------------------------------------------------------
+
+def encode_throw(rec: np.ndarray, r: ThrowRecord) -> None:
+    rec["index"], rec["t_throw"], rec["ball"] = r.index, r.t, r.ball
+    rec["target"], rec["t_target"] = r.target, r.t_target
+    rec["caught"], rec["collided"] = r.caught, r.collided
+    rec["t_caught"] = math.nan if r.t_caught is None else r.t_caught
+    rec["outcome"] = text(r.outcome or "", 24)
+    rec["t_end"] = math.nan if r.t_end is None else r.t_end

@@ -1,0 +1,42 @@
+"""Real-time settings of a process: CPU pinning, SCHED_FIFO and locked memory, where allowed.
+
+Each is tried and, when the system refuses (no privileges, no such CPU, not Linux), reported as
+a warning string instead: the run goes on without it (the log's ``processes.json`` says what
+each process got).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+
+MCL_CURRENT, MCL_FUTURE = 1, 2
+
+
+def apply(cpu: int | None, priority: int | None, lock_memory: bool) -> tuple[dict, list[str]]:
+    """Pin to ``cpu``, switch to SCHED_FIFO at ``priority`` (None: keep the normal scheduler)
+    and lock the memory. Returns what took effect and the warnings."""
+    got: dict = {"cpu": None, "fifo": None, "mlock": False}
+    warnings: list[str] = []
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cpu})
+            got["cpu"] = cpu
+        except (OSError, AttributeError, ValueError) as exc:
+            warnings.append(f"cannot pin to CPU {cpu}: {exc}")
+    if priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            got["fifo"] = priority
+        except (OSError, AttributeError) as exc:
+            warnings.append(f"cannot use SCHED_FIFO {priority}: {exc}")
+    if lock_memory:
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+                raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+            got["mlock"] = True
+        except (OSError, AttributeError) as exc:
+            warnings.append(f"cannot lock memory: {exc}")
+    return got, warnings

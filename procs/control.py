@@ -1,0 +1,96 @@
+"""The control process: the 500 Hz loop of PD plus inverse dynamics on the robot backend.
+
+Per tick (a fixed schedule, next tick += period, sleep then spin, overruns counted, never
+bursting): read the measured joint state from the backend, take a new plan if one arrived,
+:meth:`juggle.control.Controller.step` (with its pre-send checks), send the command, publish
+the robot state (with the funnel pose) and log the tick. A silent planner means hold the last
+setpoint, then stop safely (:class:`~juggle.runtime.policies.PlannerSilence`); the
+supervisor's stop order starts the safe stop (damp, hold, idle).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from juggle.control import Controller, ControllerSettings
+from juggle.control.stop import Stage
+from juggle.model.kinematics import Kinematics
+from juggle.model.robot import load_robot
+from juggle.runtime.clock import LoopClock
+from juggle.runtime.codec import decode_plan
+from juggle.runtime.node import Node
+from juggle.runtime.policies import PlannerSilence, Window
+from juggle.runtime.records import MODES
+from juggle.runtime.robot_link import SimRobotLink
+
+STAGES = tuple(Stage)
+_NAN4 = np.full(4, np.nan)
+
+
+def run(node: Node) -> None:
+    cfg, rt = node.cfg, node.cfg.runtime
+    robot = load_robot(cfg.robot.model or None)
+    controller = Controller(robot, ControllerSettings.from_config(cfg))
+    kin = Kinematics(robot)
+    link = SimRobotLink(node)
+    plans = node.reader("plan")
+    planner_status = node.reader("status.planning")
+    robot_out = node.writer("robot")
+    log = node.writer("control")
+    silence = PlannerSilence(rt.planner_silence, rt.planner_timeout)
+    errors, plan_lat = Window(int(60 * cfg.control.rate_hz)), Window(200)
+    if not node.ready(rt.start_timeout):
+        return
+    clock = LoopClock(node.clock, 1.0 / cfg.control.rate_hz)
+    traj, plan_seq, bad_plans, ordered = None, 0, 0, False
+    while node.running:
+        err = clock.wait()
+        errors.add(err)
+        state = link.read()
+        now = node.clock.now()  # after the read: a state is never from this tick's future
+        t_state, q, qd = state if state is not None else (math.nan, _NAN4, _NAN4)
+        rec = plans.read_new(plan_seq)
+        if rec is not None:
+            plan_seq = int(rec["seq"])
+            plan_lat.add((now - float(rec["t"])) * 1e6)
+            try:
+                traj = decode_plan(rec)
+            except ValueError:
+                bad_plans += 1  # a malformed plan is dropped; the current one stays
+        if node.stop_requested and not ordered:
+            ordered = True
+            controller.safe_stop(f"supervisor: {node.stop_reason() or 'stop'}")
+        verdict = silence.update(planner_status.seq, now)
+        if verdict == PlannerSilence.STOP and not controller.stopping:
+            controller.safe_stop(f"planner silent for {silence.silent_for(now):.2f} s")
+        cmd = controller.step(now, q, qd, t_state, traj if verdict == PlannerSilence.RUN
+                              else None)
+        link.send(cmd)
+        mode = MODES.index(cmd.mode.value)
+        r = robot_out.staging
+        r["t_state"], r["q"], r["qd"], r["mode"] = t_state, q, qd, mode
+        if np.isfinite(q).all():
+            pose = kin.pose(q)
+            r["funnel"], r["axis"] = pose.position, pose.axis
+        robot_out.publish(now)
+        c = log.staging
+        c["t_tick"], c["period_err"], c["t_state"] = cmd.t, err, t_state
+        c["q"], c["qd"], c["tau"], c["mode"] = q, qd, cmd.tau, mode
+        c["stage"], c["plan_seq"] = controller.stage.value.encode(), plan_seq
+        log.publish(now)
+        if clock.ticks % 50 == 0:
+            st = controller.stats
+            node.set(ticks=clock.ticks, overruns=clock.overruns,
+                     period_err_us_p99=errors.percentile(99) * 1e6,
+                     period_err_us_max=errors.max() * 1e6, mode=mode,
+                     stage=STAGES.index(controller.stage), rejected=st.rejected + bad_plans,
+                     clipped=st.clipped, safe_stops=st.safe_stops,
+                     plan_latency_us_p50=plan_lat.percentile(50),
+                     plan_latency_us_p99=plan_lat.percentile(99),
+                     planner_silent=silence.silent_for(now))
+            if controller.stopping:
+                node.message = controller.stats.last_stop[:150]
+        node.beat()
+    link.send_idle(node.clock.now())

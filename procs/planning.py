@@ -1,0 +1,96 @@
+"""The planning process: the replanning loop of :class:`juggle.planning.online.OnlinePlanner`.
+
+On every new ``balls`` record: the selected ball's touchdown prediction goes to
+:meth:`OnlinePlanner.update`; a new plan goes to the ``plan`` slot (the controller's) and the
+``plans`` ring (the log); every call is logged in ``decisions``. A live plan starts after the
+measured solve time (:class:`~juggle.runtime.policies.LatencyEstimate`), so that it is ready
+when it takes effect. The fault injection ``runtime.inject: planner_error`` raises inside the
+loop from ``runtime.inject_at`` on.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+from juggle.model.robot import load_robot
+from juggle.planning.online import OnlinePlanner
+from juggle.planning.planner import Planner
+from juggle.planning.problem import PlannerSettings
+from juggle.runtime.codec import encode_plan, prediction_of
+from juggle.runtime.node import Node
+from juggle.runtime.policies import LatencyEstimate, Window
+from juggle.runtime.records import DECISIONS, text
+
+IDLE_SLEEP = 0.0005  # [s] between polls of the balls slot when nothing is new
+
+
+class InjectedFaultError(RuntimeError):
+    """The planner fault of ``runtime.inject: planner_error``."""
+
+
+def run(node: Node) -> None:
+    cfg, rt = node.cfg, node.cfg.runtime
+    robot = load_robot(cfg.robot.model or None)
+    online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+    latency = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max)
+    balls = node.reader("balls")
+    plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
+    solves, m2p = Window(500), Window(500)
+    calls, plan_times = 0, deque(maxlen=50)
+    if not node.ready(rt.start_timeout):
+        return
+    last = 0
+    while node.running:
+        rec = balls.read_new(last)
+        if rec is None:
+            node.beat()
+            time.sleep(IDLE_SLEEP)
+            continue
+        last = int(rec["seq"])
+        now = node.clock.now()
+        if rt.inject == "planner_error" and now >= rt.inject_at:
+            raise InjectedFaultError(f"injected planner fault at t = {now:.2f} s")
+        prediction = prediction_of(rec)
+        online.latency = latency.value
+        decision = online.update(now, prediction)
+        calls += 1
+        tried = decision.attempted
+        d = decisions.staging
+        d["balls_seq"], d["t_frame"] = last, float(rec["t_frame"])
+        d["ball"] = -1 if prediction is None else prediction.ball
+        d["pred_t"] = float("nan") if prediction is None else prediction.t
+        d["pred_point"] = float("nan") if prediction is None else prediction.point
+        d["phase"], d["reason"] = text(decision.phase, 12), text(decision.reason, 80)
+        d["solve_s"] = float("nan") if tried is None else tried.stats.total_time
+        d["iterations"] = -1 if tried is None else tried.stats.iterations
+        code = "none"
+        if tried is not None:
+            latency.add(tried.stats.total_time)
+            solves.add(tried.stats.total_time * 1e3)
+            code = "planned" if decision.plan is not None else "failed"
+        elif "limit" in decision.reason or "too late" in decision.reason:
+            code = "skipped"
+        d["decision"] = DECISIONS.index(code)
+        d["plan_seq"] = plan.seq
+        if decision.plan is not None and decision.plan.trajectory is not None:
+            p = plan.staging
+            encode_plan(p, decision.plan.trajectory)
+            p["plan_id"], p["ball"] = plan.seq + 1, d["ball"]
+            p["balls_seq"], p["t_frame"] = last, float(rec["t_frame"])
+            p["solve_s"] = decision.plan.stats.total_time
+            t_pub = node.clock.now()
+            plan.publish(t_pub)
+            plans.publish(t_pub, p)
+            d["plan_seq"] = plan.seq
+            plan_times.append(t_pub)
+        if prediction is not None:
+            m2p.add((now - float(rec["t_frame"])) * 1e3)
+        decisions.publish(node.clock.now())
+        st = online.stats
+        recent = [t for t in plan_times if now - t < 5.0]
+        node.set(calls=calls, cold=st.cold, warm=st.warm, failed=st.failed,
+                 skipped=st.skipped_rate + st.skipped_lead,
+                 solve_ms_p50=solves.percentile(50), solve_ms_p99=solves.percentile(99),
+                 replan_hz=len(recent) / 5.0, mocap_to_plan_ms_p50=m2p.percentile(50))
+        node.beat()

@@ -1,0 +1,104 @@
+"""The sim process: MuJoCo in real time as the robot, the balls and the scripted partner.
+
+The world (:class:`juggle.sim.world.World`, the same one the lockstep session steps) advances
+in physics steps of ``sim.timestep`` until its time reaches the run clock, then sleeps: the
+simulated time is the run time (after a stall it catches up, as the real world would not wait).
+Each step applies the newest command from the control process, unless that is older than
+``runtime.robot_watchdog``: then the simulated WAM idles the arm (zero torque), as the real
+WAM's safety module does when its controller goes quiet. It publishes the joint state
+(``joints``, the encoders), the visible balls (``truth``, for the simulated cameras) and the
+ground truth of every decided throw (``throws``).
+"""
+
+from __future__ import annotations
+
+import time
+
+# The partner aims with scipy.integrate: importing it at the first throw would stall the
+# real-time loop for 80 ms.
+import numpy as np
+import scipy.integrate  # noqa: F401
+
+from juggle.model.robot import load_robot
+from juggle.runtime.codec import encode_throw
+from juggle.runtime.node import Node
+from juggle.runtime.records import MAX_VISIBLE, MODES
+from juggle.sim.truth import ThrowRecord
+from juggle.sim.world import World
+
+IDLE = MODES.index("idle")
+SLEEP = 0.0005  # [s] between catch-ups with the run clock
+MATCH_TIME = 0.25  # [s] a plan's catch time this close to a throw's target time plans it
+
+
+def run(node: Node) -> None:
+    cfg, rt = node.cfg, node.cfg.runtime
+    robot = load_robot(cfg.robot.model or None)
+    rng = np.random.default_rng(cfg.sim.seed)
+    rng_partner = np.random.default_rng(rng.integers(0, 2**63))
+    world = World(cfg, robot, cfg.balls.count, cfg.sim.collisions, rng_partner,
+                  throws=10**9)
+    commands = node.reader("command")
+    plans = node.reader("plan")
+    joints, truth, throws = node.writer("joints"), node.writer("truth"), node.writer("throws")
+    decided = {"n": 0, "ok": 0}
+
+    def on_decided(rec: ThrowRecord) -> None:
+        encode_throw(throws.staging, rec)
+        throws.publish(node.clock.now())
+        decided["n"] += 1
+        decided["ok"] += rec.success
+
+    world.on_decided = on_decided
+    if not node.ready(rt.start_timeout):
+        return
+    zero = np.zeros(4)
+    idle_since = 0.0
+    steps = plan_seq = 0
+    dt = cfg.sim.timestep
+    while node.running:
+        now = node.clock.now()
+        while world.time + dt <= now:
+            cmd = commands.read()
+            t = world.time
+            if cmd is None or t - float(cmd["t"]) > rt.robot_watchdog:
+                tau = zero
+                if cmd is not None and not idle_since:
+                    idle_since = t  # the controller went quiet: idle the arm
+            else:
+                tau = zero if int(cmd["mode"]) == IDLE else cmd["tau"]
+            world.before_physics(t)
+            world.set_torque(tau)
+            world.physics_step()
+            steps += 1
+            q, qd = world.joint_state()
+            j = joints.staging
+            j["t_state"], j["q"], j["qd"] = world.time, q, qd
+            joints.publish(node.clock.now())
+            pos = world.visible_positions()[:MAX_VISIBLE]
+            tr = truth.staging
+            tr["t_sim"], tr["n"] = world.time, len(pos)
+            tr["pos"][0][:len(pos)] = pos
+            truth.publish(node.clock.now())
+        plan_seq = _mark_planned(world, plans, plan_seq)
+        node.set(sim_time=world.time, lag_ms=(node.clock.now() - world.time) * 1e3,
+                 steps=steps, throws=world.partner.throws, decided=decided["n"],
+                 successes=decided["ok"], idle_watchdog=idle_since,
+                 ball_speed=0.0)
+        node.beat()
+        time.sleep(SLEEP)
+
+
+def _mark_planned(world: World, plans, seq: int) -> int:  # plans: the plan slot's reader
+    """Ground truth's ``planned`` flag: a new plan whose catch time is within
+    :data:`MATCH_TIME` of an open throw's target time plans that throw."""
+    rec = plans.read_new(seq)
+    if rec is None:
+        return seq
+    t_catch = float(rec["t_catch"])
+    open_ = [r for r in world.active.values() if r.outcome is None and r.t < t_catch]
+    if open_:
+        best = min(open_, key=lambda r: abs(r.t_target - t_catch))
+        if abs(best.t_target - t_catch) < MATCH_TIME:
+            best.planned = True
+    return int(rec["seq"])
