@@ -10,8 +10,6 @@ supervisor's stop order starts the safe stop (damp, hold, idle).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from juggle.control import Controller, ControllerSettings
@@ -22,10 +20,11 @@ from juggle.runtime.clock import LoopClock
 from juggle.runtime.codec import decode_plan
 from juggle.runtime.node import Node
 from juggle.runtime.policies import PlannerSilence, Window
-from juggle.runtime.records import MODES
+from juggle.runtime.records import FAULT, MODES
 from juggle.runtime.robot_link import SimRobotLink
 
 STAGES = tuple(Stage)
+FIRST_STATE_TIMEOUT = 2.0  # [s] of run time for the robot backend's first joint state
 _NAN4 = np.full(4, np.nan)
 
 
@@ -50,7 +49,13 @@ def run(node: Node) -> None:
         errors.add(err)
         state = link.read()
         now = node.clock.now()  # after the read: a state is never from this tick's future
-        t_state, q, qd = state if state is not None else (math.nan, _NAN4, _NAN4)
+        if state is None:  # the robot has not spoken yet: nothing to control
+            link.send_idle(now)
+            if now > FIRST_STATE_TIMEOUT:
+                node.fault(f"no joint state from the robot within {FIRST_STATE_TIMEOUT:g} s")
+            node.beat()
+            continue
+        t_state, q, qd = state
         rec = plans.read_new(plan_seq)
         if rec is not None:
             plan_seq = int(rec["seq"])
@@ -67,6 +72,8 @@ def run(node: Node) -> None:
             controller.safe_stop(f"planner silent for {silence.silent_for(now):.2f} s")
         cmd = controller.step(now, q, qd, t_state, traj if verdict == PlannerSilence.RUN
                               else None)
+        if controller.stopping and not ordered and node.state != FAULT:
+            node.fault(f"safe stop: {controller.stats.last_stop}"[:150])
         link.send(cmd)
         mode = MODES.index(cmd.mode.value)
         r = robot_out.staging
@@ -90,7 +97,5 @@ def run(node: Node) -> None:
                      plan_latency_us_p50=plan_lat.percentile(50),
                      plan_latency_us_p99=plan_lat.percentile(99),
                      planner_silent=silence.silent_for(now))
-            if controller.stopping:
-                node.message = controller.stats.last_stop[:150]
         node.beat()
     link.send_idle(node.clock.now())

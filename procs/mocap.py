@@ -1,9 +1,11 @@
 """The mocap process: frames of unlabeled markers into the ``frames`` ring.
 
-Source ``sim``: the simulated cameras. At ``mocap.rate_hz`` it exposes the true ball positions
-that the sim process publishes (``truth``) through :class:`juggle.sim.mocap.SimMocap` (noise,
-dropout, latency) and publishes each frame when its delivery time comes. The fault injection
-``runtime.inject: mocap_nan`` turns every marker to NaN from ``runtime.inject_at`` on.
+Source ``sim``: the simulated cameras. It watches the true ball positions that the sim process
+publishes (``truth``, every physics step) and, each time the simulated time passes the next
+frame time of ``mocap.rate_hz``, exposes them through :class:`juggle.sim.mocap.SimMocap`
+(noise, dropout, latency); a frame is published when its delivery time (simulated) comes.
+The fault injection ``runtime.inject: mocap_nan`` turns every marker to NaN from
+``runtime.inject_at`` on.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from juggle.runtime.codec import encode_frame
 from juggle.runtime.node import Node
 from juggle.sim.mocap import SimMocap
 
+POLL = 0.001  # [s] how often the simulated cameras look at the sim's newest state
+
 
 def run(node: Node) -> None:
     cfg, rt = node.cfg, node.cfg.runtime
@@ -23,19 +27,22 @@ def run(node: Node) -> None:
     frames = node.writer("frames")
     if not node.ready(rt.start_timeout):
         return
-    clock = LoopClock(node.clock, mocap.period, spin=0.0)
+    clock = LoopClock(node.clock, POLL, spin=0.0)
     stale = 0
     poison = rt.inject == "mocap_nan"
+    t_sim = 0.0
     while node.running:
         clock.wait()
         rec = truth.read()
         now = node.clock.now()
         if rec is None:
             stale += 1
-        else:
-            n = int(rec["n"])
-            mocap.expose(float(rec["t_sim"]), np.array(rec["pos"][:n]))
-        for frame in mocap.delivered(now):
+        elif float(rec["t_sim"]) > t_sim:
+            t_sim = float(rec["t_sim"])
+            if mocap.due(t_sim):  # the shutter opens on simulated time
+                n = int(rec["n"])
+                mocap.expose(t_sim, np.array(rec["pos"][:n]))
+        for frame in mocap.delivered(t_sim):
             markers = frame.markers
             if poison and now >= rt.inject_at:
                 markers = np.full((max(1, len(markers)), 3), np.nan)

@@ -33,6 +33,7 @@ def run(node: Node) -> None:
     cfg, rt = node.cfg, node.cfg.runtime
     robot = load_robot(cfg.robot.model or None)
     online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+    online.planner.solver.on_iteration = lambda _it: node.beat()  # alive inside a long solve
     latency = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max)
     balls = node.reader("balls")
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
@@ -58,20 +59,17 @@ def run(node: Node) -> None:
         tried = decision.attempted
         d = decisions.staging
         d["balls_seq"], d["t_frame"] = last, float(rec["t_frame"])
+        d["t_call"], d["latency"] = now, online.latency
         d["ball"] = -1 if prediction is None else prediction.ball
         d["pred_t"] = float("nan") if prediction is None else prediction.t
         d["pred_point"] = float("nan") if prediction is None else prediction.point
         d["phase"], d["reason"] = text(decision.phase, 12), text(decision.reason, 80)
         d["solve_s"] = float("nan") if tried is None else tried.stats.total_time
         d["iterations"] = -1 if tried is None else tried.stats.iterations
-        code = "none"
         if tried is not None:
             latency.add(tried.stats.total_time)
             solves.add(tried.stats.total_time * 1e3)
-            code = "planned" if decision.plan is not None else "failed"
-        elif "limit" in decision.reason or "too late" in decision.reason:
-            code = "skipped"
-        d["decision"] = DECISIONS.index(code)
+        d["decision"] = DECISIONS.index(decision.code)
         d["plan_seq"] = plan.seq
         if decision.plan is not None and decision.plan.trajectory is not None:
             p = plan.staging

@@ -50,6 +50,10 @@ def run(node: Node) -> None:
         decided["ok"] += rec.success
 
     world.on_decided = on_decided
+    q, qd = world.joint_state()
+    j = joints.staging
+    j["t_state"], j["q"], j["qd"] = 0.0, q, qd  # the encoders before the start
+    joints.publish(0.0)
     if not node.ready(rt.start_timeout):
         return
     zero = np.zeros(4)

@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
         config_cmd,
         model_cmd,
         plan_cmd,
+        replay_cmd,
         run_cmd,
         sim_cmd,
         sweep_cmd,
@@ -47,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim_cmd.register(sub)
     sweep_cmd.register(sub)
     run_cmd.register(sub)
+    replay_cmd.register(sub)
     return parser
 
 

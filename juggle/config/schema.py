@@ -490,7 +490,8 @@ class RuntimeConfig:
     watchdog_periods: int = setting(
         50, "A process that has not beaten for this many of its periods is stalled: the run "
         "stops safely (periods: sim 1 ms, control 1/control.rate_hz, mocap 1/mocap.rate_hz, "
-        "tracking 1/mocap.rate_hz, planning 1/planner.rate_hz, logger 20 ms) ...", ge=2,
+        "tracking 1/mocap.rate_hz, planning 20 ms (it beats per poll and per SQP iteration), "
+        "logger 20 ms) ...", ge=2,
     )
     watchdog_min: float = setting(
         0.25, "... but never sooner than after this long [s] (this VM stalls for tens of "
@@ -515,7 +516,8 @@ class RuntimeConfig:
         "beaten for this long [s] ...", gt=0,
     )
     planner_timeout: float = setting(
-        2.0, "... and stops the arm safely after this long [s].", gt=0
+        2.0, "... and stops the arm safely after this long [s] (keep it above the "
+        "supervisor's planning stall limit, so that the fault names the planner).", gt=0
     )
     invalid_frames: int = setting(
         100, "This many mocap frames in a row with non-finite markers are a fault of the mocap "

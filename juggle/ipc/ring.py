@@ -131,7 +131,7 @@ class RingReader(_End):
         of shape (K,); the cursor moves past them. Overwritten ones are counted as dropped."""
         head = int(self._hdr[0])
         first = self.next
-        if head < first:
+        if head < first or (limit is not None and limit <= 0):
             return self._cells[:0].copy()
         if head - first + 1 > self.capacity:  # lapped: the oldest are gone for sure
             lost = head - self.capacity + 1 - first

@@ -16,7 +16,7 @@ from juggle.ipc.layout import HEADER_BYTES, ChannelError
 from juggle.ipc.segment import Segment
 
 READ_TRIES = 200  # overlapped copies before a read falls back to the previous one
-_VIEWS = ("_hdr", "_rec")  # the views of the segment, deleted by close()
+_VIEWS = ("_hdr", "_rec", "_raw")  # the views of the segment, deleted by close()
 
 
 def slot_bytes(dtype: np.dtype) -> int:
@@ -33,6 +33,7 @@ class Slot:
         self.writer = writer
         self._hdr = segment.array(np.uint64, 8, 0)
         self._rec = segment.array(dtype, 1, HEADER_BYTES)
+        self._raw = segment.array(np.uint8, dtype.itemsize, HEADER_BYTES)  # the same bytes
         self._seq = int(self._hdr[0]) // 2  # a writer continues the count
         self.staging = np.zeros(1, dtype=dtype)  # the writer fills this, then publishes
         self.torn_retries = 0  # reader: copies that overlapped a write
@@ -64,8 +65,12 @@ class Slot:
         rec["seq"] = n
         rec["t"] = t
         hdr = self._hdr
+        arr = np.asarray(rec).reshape(1)
+        if arr.dtype != self.dtype:
+            raise ChannelError(f"channel {self.name}: a record of another layout")
+        data = arr.view(np.uint8)
         hdr[0] = 2 * n - 1  # odd: writing
-        self._rec[0] = rec[0] if rec.ndim else rec
+        self._raw[:] = data  # a byte copy keeps the odd window short (~0.3 us)
         hdr[0] = 2 * n  # even: complete
         self._seq = n  # counted once written: a publish that failed (closed end) is not
         return n
@@ -77,7 +82,7 @@ class Slot:
         writer was preempted in the middle of one), it returns the previous consistent copy
         this end read (None if there is none) and counts it in :attr:`busy`; the caller sees
         the old ``seq`` and ``t``, i.e. a stale value."""
-        hdr, rec = self._hdr, self._rec
+        hdr = self._hdr
         for _ in range(READ_TRIES):
             s1 = int(hdr[0])
             if s1 == 0:
@@ -85,19 +90,21 @@ class Slot:
             if s1 & 1:
                 self.torn_retries += 1
                 continue
-            out = rec[0].copy()
+            raw = self._raw.copy()  # a byte copy: ~10x shorter than a structured copy
             if int(hdr[0]) == s1:
+                out = raw.view(self.dtype)[0]
                 self._last = out
                 return out
             self.torn_retries += 1
         self.busy += 1
-        return self._last
+        return None if self._last is None else self._last.copy()
 
     def read_new(self, after: int) -> np.void | None:
         """The latest record if its seq is above ``after``, else None (cheap when unchanged)."""
         if int(self._hdr[0]) // 2 <= after:
             return None
-        return self.read()
+        rec = self.read()
+        return rec if rec is not None and int(rec["seq"]) > after else None
 
     def close(self) -> None:
         """Drop the views and detach (idempotent); using this end afterwards raises

@@ -61,6 +61,16 @@ class Decision:
     reason: str
     attempted: Plan | None = None
 
+    @property
+    def code(self) -> str:
+        """``planned`` (a new plan), ``failed`` (a solve without a plan), ``skipped`` (not
+        solved: the rate limit, or a catch too late to plan) or ``none`` (nothing to do)."""
+        if self.attempted is not None:
+            return "planned" if self.plan is not None else "failed"
+        if "limit" in self.reason or "too late" in self.reason:
+            return "skipped"
+        return "none"
+
 
 @dataclass
 class OnlineStats:

@@ -32,6 +32,7 @@ remaining violation in the statistics); or ``failed`` when OSQP fails or no step
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +123,9 @@ class SQPSolver:
     def __init__(self, rows: TaskRows, settings: PlannerSettings) -> None:
         self.rows = rows
         self.settings = settings
+        # called with the iteration number at the start of every SQP iteration (the live
+        # planning process beats its heartbeat there: a long cold solve is not a stall)
+        self.on_iteration: Callable[[int], None] | None = None
         lim = settings.limits
         n = settings.shape.n_intervals
         self.state_scale = np.concatenate([np.ones(NJ), lim.qd_max, lim.qdd_max])
@@ -236,6 +240,8 @@ class SQPSolver:
         status, message, it = ITERATION_CAP, "", 0
         damping = 0.0  # Levenberg-Marquardt weight, relative to the Hessian's diagonal
         for it in range(1, max_iterations + 1):
+            if self.on_iteration is not None:
+                self.on_iteration(it)
             grad = jm.gradient(s0, u).ravel()
             assert vals.jac is not None
             ju = vals.jac @ tk

@@ -93,13 +93,15 @@ def encode_event(rec: np.ndarray, e: PhaseEvent) -> None:
     rec["cause"] = text(e.cause or "", 24)
     f = e.flight
     rec["has_flight"] = f is not None
+    rec["f_has_td"] = f is not None and f.touchdown is not None
+    rec["f_td"], rec["f_td_std_t"] = np.nan, np.nan  # unused: NaN, not the last event's values
     if f is None:
-        rec["f_has_td"] = False
+        rec["f_t_start"], rec["f_t_end"], rec["f_apex_z"] = np.nan, np.nan, np.nan
+        rec["f_origin"], rec["f_velocity"], rec["f_samples"] = np.nan, np.nan, -1
         return
     rec["f_t_start"], rec["f_t_end"] = f.t_start, f.t_end
     rec["f_origin"], rec["f_velocity"] = f.origin, f.velocity
     rec["f_apex_z"], rec["f_samples"] = f.apex_z, f.samples
-    rec["f_has_td"] = f.touchdown is not None
     if f.touchdown is not None:
         td = f.touchdown
         rec["f_td"] = np.concatenate([[td.t], td.position, td.velocity, td.std_xy])

@@ -144,7 +144,7 @@ def render(s: Snapshot) -> Group:
     balls.add_column("phase")
     for tid, phase in s.balls:
         mark = " <- selected" if tid == s.selected else ""
-        balls.add_row(str(tid), phase + mark)
+        balls.add_row(str(tid), Text(phase + mark))
     perf = Table(title="planner / control", expand=False)
     perf.add_column("figure")
     perf.add_column("value", justify="right")
@@ -161,12 +161,12 @@ def render(s: Snapshot) -> Group:
         ("frames dropped", _f(s.stat("tracking", "dropped"), ".0f")),
         ("records dropped (logger)", _f(s.stat("logger", "dropped"), ".0f")),
     ]
-    for k, v in rows:
-        perf.add_row(k, v)
-    procs = Table(title=f"processes   watchdog: {s.watchdog}", expand=False)
+    for k, v in rows:  # Text, not str: rich would take "[ms]" for markup and drop it
+        perf.add_row(Text(k), v)
+    procs = Table(title=Text(f"processes   watchdog: {s.watchdog}"), expand=False)
     for col in ("process", "state", "pid", "beat age [ms]", "message"):
-        procs.add_column(col)
-    for p in s.processes:
+        procs.add_column(Text(col))
+    for p in s.processes:  # messages may hold brackets ("[Errno 22]"): plain text too
         procs.add_row(p.name, p.state, str(p.pid), _f(p.beat_age * 1e3, ".0f"),
-                      p.message[:60])
+                      Text(p.message[:60]))
     return Group(head, balls, perf, procs)

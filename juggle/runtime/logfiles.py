@@ -50,19 +50,30 @@ class LogWriter:
 
     def write(self, channel: str, records: np.ndarray) -> None:
         data = records.tobytes()
-        os.write(self._fds[channel], data)  # unbuffered: in the page cache at once
+        _write_all(self._fds[channel], data)  # unbuffered: in the page cache at once
         self.records += len(records)
         self.bytes += len(data)
         lines = [json.dumps(e) for e in event_dicts(channel, records)]
         if lines:
-            os.write(self._events, ("\n".join(lines) + "\n").encode())
+            _write_all(self._events, ("\n".join(lines) + "\n").encode())
 
     def close(self) -> None:
-        for fd in [*self._fds.values(), self._events]:
+        """Sync and close every file (idempotent: a second call closes no reused fd)."""
+        fds = [*self._fds.values(), *([self._events] if self._events >= 0 else [])]
+        for fd in fds:
             with contextlib.suppress(OSError):
                 os.fsync(fd)
             os.close(fd)
         self._fds.clear()
+        self._events = -1
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """``os.write`` until all of ``data`` is written: a short write left as it is would shift
+    every later record of the file (only a partial *last* record is tolerated on reading)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
 
 
 def _f(x: Any) -> float | None:
@@ -126,7 +137,7 @@ class RunLog:
             elif col.ndim == 1:
                 cols[name] = col
             else:
-                flat = col.reshape(len(col), -1)
+                flat = col.reshape(len(col), int(np.prod(col.shape[1:])))  # also if empty
                 for j in range(flat.shape[1]):
                     cols[f"{name}_{j}"] = flat[:, j]
         return cols

@@ -41,6 +41,8 @@ from juggle.runtime.records import (
     text,
 )
 
+LOCKED = ("control", "sim")  # the processes whose memory runtime.lock_memory locks
+
 
 @dataclass(frozen=True)
 class RunContext:
@@ -173,7 +175,7 @@ class Node:
 def entry(ctx: RunContext, name: str) -> None:
     """The target of every process: real-time settings, then ``procs.<name>.run(node)``."""
     got, warnings = realtime.apply(ctx.cpus.get(name), ctx.priorities.get(name),
-                                   ctx.lock_memory)
+                                   ctx.lock_memory and name in LOCKED)
     node = Node(ctx, name)
     node.realtime = got
     for w in warnings:

@@ -23,13 +23,13 @@ def apply(cpu: int | None, priority: int | None, lock_memory: bool) -> tuple[dic
         try:
             os.sched_setaffinity(0, {cpu})
             got["cpu"] = cpu
-        except (OSError, AttributeError, ValueError) as exc:
+        except (OSError, AttributeError, ValueError, OverflowError) as exc:  # huge: Overflow
             warnings.append(f"cannot pin to CPU {cpu}: {exc}")
     if priority is not None:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
             got["fifo"] = priority
-        except (OSError, AttributeError) as exc:
+        except (OSError, AttributeError, ValueError, OverflowError) as exc:
             warnings.append(f"cannot use SCHED_FIFO {priority}: {exc}")
     if lock_memory:
         try:

@@ -97,8 +97,9 @@ EVENT = record_dtype([
     ("f_td", np.float64, (9,)),  # t, position (3), velocity (3), std_xy (2)
     ("f_td_std_t", np.float64),
 ])
-DECISION = record_dtype([
-    ("balls_seq", np.uint64), ("t_frame", np.float64), ("ball", np.int32),
+DECISION = record_dtype([  # t_call: the `now` of the planner call; latency: its start offset
+    ("balls_seq", np.uint64), ("t_frame", np.float64), ("t_call", np.float64),
+    ("latency", np.float64), ("ball", np.int32),
     ("pred_t", np.float64), ("pred_point", np.float64, (3,)), ("decision", np.int8),
     ("phase", "S12"), ("solve_s", np.float64), ("iterations", np.int32),
     ("plan_seq", np.uint64), ("reason", "S80"),
@@ -157,8 +158,15 @@ LOGGED = ("frames", "tracks", "events", "plans", "decisions", "control", "throws
 
 
 def text(value: str, size: int = 160) -> bytes:
-    """``value`` as UTF-8 bytes cut to ``size`` (a fixed-size text field)."""
-    return value.encode("utf-8", "replace")[:size]
+    """``value`` as UTF-8 bytes cut to ``size`` (a fixed-size text field), at a character
+    boundary (a cut character would read back as U+FFFD)."""
+    data = value.encode("utf-8", "replace")
+    if len(data) <= size:
+        return data
+    cut = size
+    while cut > 0 and data[cut] & 0xC0 == 0x80:  # data[cut] continues a character: drop it
+        cut -= 1
+    return data[:cut]
 
 
 def untext(value: bytes) -> str:

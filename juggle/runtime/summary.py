@@ -69,7 +69,7 @@ def _planner(dec: np.ndarray | None) -> dict[str, Any]:
         "skipped": codes.get("skipped", 0),
         "solve_ms_p50": _pct(solved, 50, 1e3), "solve_ms_p99": _pct(solved, 99, 1e3),
         "plan_rate_hz": _num(codes.get("planned", 0) / span, 3) if span > 0 else None,
-        "mocap_to_plan_ms_p50": _pct(dec["t"] - dec["t_frame"], 50, 1e3),
+        "mocap_to_plan_ms_p50": _pct(dec["t_call"] - dec["t_frame"], 50, 1e3),
     }
 
 

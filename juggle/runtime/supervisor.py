@@ -77,7 +77,7 @@ def periods(cfg: Config) -> dict[str, float]:
     """Each process's nominal cycle [s] (the unit of ``runtime.watchdog_periods``)."""
     return {"sim": cfg.sim.timestep, "control": 1.0 / cfg.control.rate_hz,
             "mocap": 1.0 / cfg.mocap.rate_hz, "tracking": 1.0 / cfg.mocap.rate_hz,
-            "planning": 1.0 / cfg.planner.rate_hz, "logger": 0.02}
+            "planning": 0.02, "logger": 0.02}  # planning beats per poll and per SQP iteration
 
 
 def new_run_dir(base: str | Path) -> Path:
@@ -248,7 +248,7 @@ class Supervisor:
                     return (name, self._death(name, rec)), self._death(name, rec)
                 if rec is not None and int(rec["state"]) == FAULT:
                     msg = untext(rec["message"])
-                    return (name, msg), f"{name}: {msg}"
+                    return (name, msg), msg
                 stall = beats.observe(name, self.status[name].seq, now)
                 if stall is not None:
                     self._killed.add(name)
@@ -269,7 +269,7 @@ class Supervisor:
         else:
             how = f"exited with status {code}"
         last = untext(rec["message"]) if rec is not None else ""
-        return f"died ({how})" + (f": {last}" if last else "")
+        return f"died ({how})" + (f"; its last message: {last}" if last else "")
 
     # -- stop --------------------------------------------------------------------------------
     def _stop_arm(self, reason: str, process: str | None) -> None:

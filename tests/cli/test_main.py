@@ -27,7 +27,7 @@ def test_help_lists_only_working_commands():
     listed = out.split("positional arguments")[1].split("options")[0]
     commands = [line.split()[0] for line in listed.splitlines() if line.startswith("    ")]
     assert "run" in commands
-    assert "replay" not in commands
+    assert "replay" in commands
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,102 @@
+"""Live runs for the runtime tests: `juggle run` as a user starts it, in a temporary log dir.
+
+A live run takes real time (the processes start in about 5-10 s on the 2-core CI machine, then
+run for their duration), so one short clean run is shared by every test that only reads its
+log (``live_run``); the fault tests start their own.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from juggle.config.loader import REPO_ROOT
+
+
+def _fifo_allowed() -> bool:
+    """True if this user may use SCHED_FIFO (root, or an RLIMIT_RTPRIO above 0)."""
+    import resource
+
+    return os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] > 0
+
+
+# Generous settings for a loaded 2-core machine: these tests assert behaviour, not timing.
+RELAXED = (
+    "runtime.watchdog_min=1.0",
+    "runtime.start_timeout=240",
+    "runtime.status_every=1.0",
+    "runtime.lock_memory=false",
+    # without SCHED_FIFO the simulated robot's state can be late by tens of ms
+    *(() if _fifo_allowed() else ("control.stale_after=0.25",)),
+)
+
+
+@dataclass
+class LiveRun:
+    """A finished `juggle run`: exit status, output and its run directory."""
+
+    code: int
+    stdout: str
+    stderr: str
+    run_dir: Path
+
+
+def run_dir_of(text: str) -> Path:
+    for line in text.splitlines():
+        if line.startswith("juggle run: log "):
+            return Path(line.split("juggle run: log ", 1)[1].strip())
+    raise AssertionError(f"no run directory announced in:\n{text}")
+
+
+def start_live(log_dir: Path, *extra: str, duration: float | None = 8.0,
+               config: str = "config/sim.yaml") -> subprocess.Popen:
+    """Start `juggle run --headless` (stdout/stderr to files in ``log_dir``)."""
+    args = [sys.executable, "-m", "juggle.cli.main", "run", str(REPO_ROOT / config),
+            "--headless", "--set", f"logging.dir={log_dir}"]
+    for s in (*RELAXED, *extra):
+        args += ["--set", s]
+    if duration is not None:
+        args += ["--duration", str(duration)]
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"),
+               OPENBLAS_NUM_THREADS="1")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    out = (log_dir / "stdout.txt").open("w")
+    err = (log_dir / "stderr.txt").open("w")
+    return subprocess.Popen(args, stdout=out, stderr=err, env=env, cwd=REPO_ROOT)
+
+
+def wait_live(proc: subprocess.Popen, log_dir: Path, timeout: float = 400.0) -> LiveRun:
+    try:
+        code = proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        raise
+    out = (log_dir / "stdout.txt").read_text()
+    err = (log_dir / "stderr.txt").read_text()
+    return LiveRun(code, out, err, run_dir_of(out))
+
+
+def wait_for(predicate, timeout: float, what: str, poll: float = 0.1):
+    """Poll ``predicate`` until it returns a truthy value (returned) or fail naming ``what``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+@pytest.fixture(scope="session")
+def live_run(tmp_path_factory) -> LiveRun:
+    """One clean 12 s 3-ball live run on the default configuration (shared)."""
+    log_dir = tmp_path_factory.mktemp("live")
+    return wait_live(start_live(log_dir, duration=12.0), log_dir)

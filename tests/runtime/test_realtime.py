@@ -1,0 +1,149 @@
+"""Real-time settings: each one either takes effect or becomes a warning, never an exception.
+
+The tests change the test process itself (its CPU affinity and scheduler); the ``restore``
+fixture puts both back whatever happens. Memory locking is tried against a fake libc only: a
+real ``mlockall(MCL_FUTURE)`` would lock every later allocation of the test process.
+"""
+
+import errno
+import os
+
+import pytest
+
+from juggle.runtime import realtime
+
+SET_AFFINITY = os.sched_setaffinity  # kept: a test removes it from os for a while
+SET_SCHEDULER = os.sched_setscheduler
+NOTHING = {"cpu": None, "fifo": None, "mlock": False}
+
+
+@pytest.fixture
+def restore():
+    cpus = os.sched_getaffinity(0)
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    yield cpus
+    if os.sched_getscheduler(0) != policy:
+        SET_SCHEDULER(0, policy, param)
+    if os.sched_getaffinity(0) != cpus:
+        SET_AFFINITY(0, cpus)
+    # the normal scheduler, in case anything got past the checks above
+    if os.sched_getscheduler(0) == os.SCHED_FIFO:
+        SET_SCHEDULER(0, os.SCHED_OTHER, os.sched_param(0))
+
+
+def test_nothing_asked_nothing_done(restore):
+    assert realtime.apply(None, None, False) == (NOTHING, [])
+    assert os.sched_getaffinity(0) == restore
+
+
+def test_pinning_to_an_existing_cpu_works_or_warns(restore):
+    cpu = max(restore)
+    got, warnings = realtime.apply(cpu, None, False)
+    if got["cpu"] is None:  # a container may forbid it: then it says so
+        assert len(warnings) == 1 and f"cannot pin to CPU {cpu}" in warnings[0]
+    else:
+        assert got == {**NOTHING, "cpu": cpu} and warnings == []
+        assert os.sched_getaffinity(0) == {cpu}
+
+
+@pytest.mark.parametrize("cpu", [4096, 10**6, 2**40, -1])
+def test_an_impossible_cpu_is_a_warning(restore, cpu):
+    got, warnings = realtime.apply(cpu, None, False)
+    assert got == NOTHING
+    assert len(warnings) == 1 and warnings[0].startswith(f"cannot pin to CPU {cpu}: ")
+    assert os.sched_getaffinity(0) == restore  # unchanged
+
+
+def test_no_affinity_call_on_this_platform_is_a_warning(restore, monkeypatch):
+    monkeypatch.delattr(os, "sched_setaffinity")
+    got, warnings = realtime.apply(0, None, False)
+    assert got == NOTHING and "cannot pin to CPU 0" in warnings[0]
+
+
+def test_sched_fifo_takes_effect_or_warns(restore):
+    got, warnings = realtime.apply(None, 1, False)
+    try:
+        if got["fifo"] is None:  # not privileged
+            assert len(warnings) == 1 and warnings[0].startswith("cannot use SCHED_FIFO 1: ")
+        else:  # root or CAP_SYS_NICE: really on SCHED_FIFO 1
+            assert got == {**NOTHING, "fifo": 1} and warnings == []
+            assert os.sched_getscheduler(0) == os.SCHED_FIFO
+            assert os.sched_getparam(0).sched_priority == 1
+    finally:
+        if os.sched_getscheduler(0) == os.SCHED_FIFO:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    assert os.sched_getscheduler(0) != os.SCHED_FIFO
+
+
+@pytest.mark.parametrize("priority", [100, 1000, -1, 2**40])
+def test_an_impossible_priority_is_a_warning(restore, priority):
+    got, warnings = realtime.apply(None, priority, False)
+    assert got == NOTHING
+    assert len(warnings) == 1
+    assert warnings[0].startswith(f"cannot use SCHED_FIFO {priority}: ")
+    assert os.sched_getscheduler(0) != os.SCHED_FIFO
+
+
+def test_a_refused_scheduler_is_a_warning(restore, monkeypatch):
+    def refuse(*_):
+        raise PermissionError(errno.EPERM, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    got, warnings = realtime.apply(None, 80, False)
+    assert got == NOTHING
+    assert warnings == ["cannot use SCHED_FIFO 80: [Errno 1] Operation not permitted"]
+
+
+def test_every_failure_is_reported(restore, monkeypatch):
+    monkeypatch.setattr(os, "sched_setscheduler", lambda *_: (_ for _ in ()).throw(OSError()))
+    monkeypatch.setattr(realtime.ctypes, "CDLL", FakeLibc(result=-1))
+    monkeypatch.setattr(realtime.ctypes, "get_errno", lambda: errno.ENOMEM)
+    got, warnings = realtime.apply(10**6, 50, True)
+    assert got == NOTHING
+    assert [w.split(":")[0] for w in warnings] == ["cannot pin to CPU 1000000",
+                                                   "cannot use SCHED_FIFO 50",
+                                                   "cannot lock memory"]
+
+
+# -- memory locking (a fake libc) ------------------------------------------------------------
+
+
+class FakeLibc:
+    """Stands in for ctypes.CDLL: records the flags of mlockall and returns ``result``."""
+
+    def __init__(self, result=0, missing=False):
+        self.result, self.missing = result, missing
+        self.calls: list[int] = []
+
+    def __call__(self, name, use_errno=False):
+        if self.missing:
+            raise OSError(f"{name}: cannot open shared object file")
+        assert use_errno
+        return self
+
+    def mlockall(self, flags):
+        self.calls.append(flags)
+        return self.result
+
+
+def test_memory_locked(monkeypatch):
+    libc = FakeLibc(0)
+    monkeypatch.setattr(realtime.ctypes, "CDLL", libc)
+    got, warnings = realtime.apply(None, None, True)
+    assert got == {**NOTHING, "mlock": True} and warnings == []
+    assert libc.calls == [realtime.MCL_CURRENT | realtime.MCL_FUTURE]
+
+
+def test_memory_lock_refused_is_a_warning(monkeypatch):
+    monkeypatch.setattr(realtime.ctypes, "CDLL", FakeLibc(-1))
+    monkeypatch.setattr(realtime.ctypes, "get_errno", lambda: errno.EPERM)
+    got, warnings = realtime.apply(None, None, True)
+    assert got == NOTHING
+    assert warnings == [f"cannot lock memory: [Errno {errno.EPERM}] {os.strerror(errno.EPERM)}"]
+
+
+def test_no_libc_is_a_warning(monkeypatch):
+    monkeypatch.setattr(realtime.ctypes, "CDLL", FakeLibc(missing=True))
+    monkeypatch.setattr(realtime.ctypes.util, "find_library", lambda _: None)
+    got, warnings = realtime.apply(None, None, True)
+    assert got == NOTHING and warnings[0].startswith("cannot lock memory: libc.so.6")
