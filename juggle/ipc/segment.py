@@ -46,6 +46,7 @@ class Segment:
         self.name = shm.name
         self.size = shm.size
         self._views: list[np.ndarray] = []
+        self._bytes: list[memoryview] = []
 
     @classmethod
     def create(cls, name: str, size: int, label: str = "") -> Segment:
@@ -89,12 +90,27 @@ class Segment:
         self._views.append(view)
         return view
 
+    def bytes_view(self, offset: int, size: int) -> memoryview:
+        """A memoryview of ``size`` bytes at ``offset`` (released at close)."""
+        if self._shm is None:
+            raise ChannelError(f"channel {self.label}: closed")
+        if offset + size > self.size:
+            raise ChannelError(f"channel {self.label}: view past the segment's end")
+        buf = self._shm.buf
+        assert buf is not None  # an open segment has its buffer
+        mv = buf[offset:offset + size]
+        self._bytes.append(mv)
+        return mv
+
     def close(self) -> None:
         """Drop the views and detach (idempotent). Users of the views must be gone."""
         shm, self._shm = self._shm, None
         if shm is None:
             return
         self._views.clear()
+        for mv in self._bytes:
+            mv.release()
+        self._bytes.clear()
         shm.close()
 
     def unlink(self) -> None:

@@ -8,6 +8,7 @@ overlapped the copy, and it tries again. The writer never waits for anyone.
 
 from __future__ import annotations
 
+from struct import pack_into, unpack_from
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -16,7 +17,9 @@ from juggle.ipc.layout import HEADER_BYTES, ChannelError
 from juggle.ipc.segment import Segment
 
 READ_TRIES = 200  # overlapped copies before a read falls back to the previous one
-_VIEWS = ("_hdr", "_rec", "_raw")  # the views of the segment, deleted by close()
+_VIEWS = ("_buf",)  # the view of the segment, dropped by close()
+_STAMP = "<Q"  # the header's first word (little-endian uint64: x86-64 only, see juggle.ipc)
+_HEAD = "<Qd"  # a record's seq and t
 
 
 def slot_bytes(dtype: np.dtype) -> int:
@@ -25,17 +28,21 @@ def slot_bytes(dtype: np.dtype) -> int:
 
 
 class Slot:
-    """The latest record of one writer. ``writer=True`` for the one process that writes."""
+    """The latest record of one writer. ``writer=True`` for the one process that writes.
+
+    Stamps and records move through ``struct`` and memoryview slices of the segment rather
+    than numpy calls: a publish after the writer's sleep costs a few us instead of 15-25 (the
+    one-way latency at 500 Hz is mostly that)."""
 
     def __init__(self, segment: Segment, dtype: np.dtype, writer: bool) -> None:
         self.segment = segment
         self.dtype = dtype
         self.writer = writer
-        self._hdr = segment.array(np.uint64, 8, 0)
-        self._rec = segment.array(dtype, 1, HEADER_BYTES)
-        self._raw = segment.array(np.uint8, dtype.itemsize, HEADER_BYTES)  # the same bytes
-        self._seq = int(self._hdr[0]) // 2  # a writer continues the count
+        self._size = dtype.itemsize
+        self._buf = segment.bytes_view(0, HEADER_BYTES + dtype.itemsize)
+        self._seq = unpack_from(_STAMP, self._buf, 0)[0] // 2  # a writer continues the count
         self.staging = np.zeros(1, dtype=dtype)  # the writer fills this, then publishes
+        self._staging_mv = memoryview(self.staging.view(np.uint8))  # type: ignore[arg-type]
         self.torn_retries = 0  # reader: copies that overlapped a write
         self.busy = 0  # reads that fell back to the previous copy (writer preempted mid-write)
         self._last: np.void | None = None
@@ -54,26 +61,31 @@ class Slot:
     @property
     def seq(self) -> int:
         """The sequence number of the latest complete record (0: none yet)."""
-        return int(self._hdr[0]) // 2
+        return int(unpack_from(_STAMP, self._buf, 0)[0]) // 2
 
     def publish(self, t: float, record: np.ndarray | None = None) -> int:
         """Write ``record`` (default: :attr:`staging`) with time ``t`` [s]; returns its seq."""
         if not self.writer:
             raise ChannelError(f"channel {self.name}: this end only reads")
-        rec = self.staging if record is None else record
         n = self._seq + 1
-        rec["seq"] = n
-        rec["t"] = t
-        hdr = self._hdr
-        arr = np.asarray(rec).reshape(1)
-        if arr.dtype != self.dtype:
-            raise ChannelError(f"channel {self.name}: a record of another layout")
-        data = arr.view(np.uint8)
-        hdr[0] = 2 * n - 1  # odd: writing
-        self._raw[:] = data  # a byte copy keeps the odd window short (~0.3 us)
-        hdr[0] = 2 * n  # even: complete
+        if record is None:
+            data = self._staging_mv
+        else:
+            arr = np.asarray(record).reshape(1)
+            if arr.dtype != self.dtype:
+                raise ChannelError(f"channel {self.name}: a record of another layout")
+            data = memoryview(arr.view(np.uint8))  # type: ignore[arg-type]
+        pack_into(_HEAD, data, 0, n, t)  # seq, t: the record's first two words
+        buf = self._buf
+        pack_into(_STAMP, buf, 0, 2 * n - 1)  # odd: writing
+        buf[HEADER_BYTES:] = data
+        pack_into(_STAMP, buf, 0, 2 * n)  # even: complete
         self._seq = n  # counted once written: a publish that failed (closed end) is not
         return n
+
+    def _copy(self) -> bytearray:
+        """The record's bytes, copied out of the segment."""
+        return bytearray(self._buf[HEADER_BYTES:])
 
     def read(self) -> np.void | None:
         """A copy of the latest complete record, or None if nothing was published yet.
@@ -82,17 +94,17 @@ class Slot:
         writer was preempted in the middle of one), it returns the previous consistent copy
         this end read (None if there is none) and counts it in :attr:`busy`; the caller sees
         the old ``seq`` and ``t``, i.e. a stale value."""
-        hdr = self._hdr
+        buf = self._buf
         for _ in range(READ_TRIES):
-            s1 = int(hdr[0])
+            s1 = unpack_from(_STAMP, buf, 0)[0]
             if s1 == 0:
                 return None
             if s1 & 1:
                 self.torn_retries += 1
                 continue
-            raw = self._raw.copy()  # a byte copy: ~10x shorter than a structured copy
-            if int(hdr[0]) == s1:
-                out = raw.view(self.dtype)[0]
+            raw = self._copy()
+            if unpack_from(_STAMP, buf, 0)[0] == s1:
+                out = np.frombuffer(raw, dtype=self.dtype)[0]
                 self._last = out
                 return out
             self.torn_retries += 1
@@ -101,7 +113,7 @@ class Slot:
 
     def read_new(self, after: int) -> np.void | None:
         """The latest record if its seq is above ``after``, else None (cheap when unchanged)."""
-        if int(self._hdr[0]) // 2 <= after:
+        if unpack_from(_STAMP, self._buf, 0)[0] // 2 <= after:
             return None
         rec = self.read()
         return rec if rec is not None and int(rec["seq"]) > after else None

@@ -47,6 +47,7 @@ class Snapshot:
     outcomes: tuple[bool, ...]  # decided throws, True: returned
     watchdog: str
     extra: dict[str, Any] = field(default_factory=dict)
+    catches: int = 0  # decided throws the robot caught (whatever became of its throw)
 
     def process(self, name: str) -> ProcessView | None:
         for p in self.processes:
@@ -64,12 +65,14 @@ class SnapshotTaker:
 
     def __init__(self) -> None:
         self.outcomes: list[bool] = []
+        self.catches = 0
         self._beats: dict[str, tuple[int, float]] = {}
 
     def take(self, sup: Any) -> Snapshot:
         now = sup.clock.now()
         for rec in sup.throws.read():
             self.outcomes.append(untext(rec["outcome"]) == SUCCESS)
+            self.catches += bool(rec["caught"])
         procs = []
         for name in PROCESSES:
             rec = sup.status[name].read()
@@ -98,7 +101,7 @@ class SnapshotTaker:
             if kind != "start":
                 watchdog = f"{kind}: {proc}: {msg}"
         return Snapshot(now, sup.duration, tuple(procs), tuple(balls), selected,
-                        tuple(self.outcomes), watchdog)
+                        tuple(self.outcomes), watchdog, catches=self.catches)
 
 
 def streaks(outcomes: tuple[bool, ...]) -> tuple[int, int]:
@@ -122,7 +125,8 @@ def status_line(s: Snapshot) -> str:
     rate = f"{100 * ok / n:.0f}%" if n else "-"
     stage = s.stat("control", "stage")
     stage_name = STAGES[int(stage)] if math.isfinite(stage) and 0 <= stage < 4 else "-"
-    return (f"t={s.t:6.1f}s throws {n} returned {ok} ({rate}) streak {cur}/{best} | "
+    return (f"t={s.t:6.1f}s throws {n} caught {s.catches} returned {ok} ({rate}) "
+            f"streak {cur}/{best} | "
             f"plan p50 {_f(s.stat('planning', 'solve_ms_p50'))} ms "
             f"p99 {_f(s.stat('planning', 'solve_ms_p99'))} ms | "
             f"control p99 err {_f(s.stat('control', 'period_err_us_p99'), '.0f')} us "
@@ -136,7 +140,7 @@ def render(s: Snapshot) -> Group:
     cur, best = streaks(s.outcomes)
     head = Text(f"juggle run   t = {s.t:.1f} s"
                 + (f" / {s.duration:g} s" if s.duration else "")
-                + f"   throws {n}   returned {ok}"
+                + f"   throws {n}   caught {s.catches}   returned {ok}"
                 + (f" ({100 * ok / n:.0f} %)" if n else "")
                 + f"   streak {cur} (best {best})", style="bold")
     balls = Table(title="balls", expand=False)

@@ -155,6 +155,10 @@ def channel_specs(cfg: Config, ring_seconds: float = 8.0) -> tuple[ChannelSpec, 
 
 
 LOGGED = ("frames", "tracks", "events", "plans", "decisions", "control", "throws", "notes")
+# Slots are logged by sampling (their newest record, when it changed, every logger cycle);
+# ``balls`` and ``plan`` are not: their every record is in ``tracks`` and ``plans``.
+SAMPLED = ("truth", "joints", "command", "robot", "supervisor",
+           *(f"status.{p}" for p in PROCESSES))
 
 
 def text(value: str, size: int = 160) -> bytes:

@@ -10,7 +10,7 @@ import numpy as np
 
 from juggle.config import Config
 from juggle.runtime.logfiles import RunLog
-from juggle.runtime.records import DECISIONS, MODES, untext
+from juggle.runtime.records import DECISIONS, MODES, STATS, untext
 from juggle.sim.truth import SUCCESS
 from juggle.tracking.metrics import expected_streak, streaks, trial_metrics
 
@@ -47,7 +47,7 @@ def summarize(run: RunLog, cfg: Config) -> dict[str, Any]:
         "robot": robot,
         "tracked": tracked,
         "planner": _planner(ch.get("decisions")),
-        "control": _control(ch.get("control"), cfg),
+        "control": _control(ch.get("control"), cfg) | _status(ch.get("status.control")),
         "channels": _channels(run),
         "notes": run.notes(),
     }
@@ -71,6 +71,16 @@ def _planner(dec: np.ndarray | None) -> dict[str, Any]:
         "plan_rate_hz": _num(codes.get("planned", 0) / span, 3) if span > 0 else None,
         "mocap_to_plan_ms_p50": _pct(dec["t_call"] - dec["t_frame"], 50, 1e3),
     }
+
+
+def _status(st: np.ndarray | None) -> dict[str, Any]:
+    """The control process's own counters, from its last sampled status record."""
+    if st is None or not len(st):
+        return {}
+    names = STATS["control"]
+    last = st["stats"][-1]
+    return {"overruns": int(last[names.index("overruns")])
+            if math.isfinite(last[names.index("overruns")]) else None}
 
 
 def _control(ctl: np.ndarray | None, cfg: Config) -> dict[str, Any]:

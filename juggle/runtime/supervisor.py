@@ -48,6 +48,7 @@ from juggle.runtime.records import (
     PROCESSES,
     READY,
     RUN,
+    SAMPLED,
     SHUTDOWN,
     STATE_NAMES,
     STATS,
@@ -124,7 +125,7 @@ class Supervisor:
     def run(self) -> Outcome:
         (self.run_dir / "config.yaml").write_text(yaml.safe_dump(plain(self.cfg),
                                                                  sort_keys=False))
-        write_channels(self.run_dir, self.specs, LOGGED)
+        write_channels(self.run_dir, self.specs, (*LOGGED, *SAMPLED))
         if not memory_ordering_ok():
             self._warn("this CPU is not x86-64: the channels' memory ordering is unverified")
         segments = create_all(self.specs, self.prefix)

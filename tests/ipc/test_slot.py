@@ -105,22 +105,22 @@ def test_odd_stamp_retries_then_falls_back_to_the_previous_copy(owner, writer, r
 
 
 class _Interfering:
-    """Stands in for a reader's byte view of the record: the first ``times`` copies overlap
+    """Stands in for a reader's copy of the record bytes: the first ``times`` copies overlap
     a write.
 
     Each such copy returns torn bytes (the new ``q``, the old ``n``: what a copy that
     overlapped the write could hold) and lets the writer finish, so the stamp has changed by
     the time the reader checks it again."""
 
-    def __init__(self, raw, writer, times):
-        self.raw, self.writer, self.times = raw, writer, times
+    def __init__(self, copy, writer, times):
+        self.copy_bytes, self.writer, self.times = copy, writer, times
 
-    def copy(self):
+    def __call__(self):
         if not self.times:
-            return self.raw.copy()
+            return self.copy_bytes()
         self.times -= 1
-        torn = self.raw.copy()
-        rec = torn.view(self.writer.dtype)
+        torn = self.copy_bytes()
+        rec = np.frombuffer(torn, dtype=self.writer.dtype)
         k = int(rec["n"][0]) + 1
         rec["q"] = k
         rec["seq"] = k
@@ -130,7 +130,7 @@ class _Interfering:
 
 def test_changed_stamp_is_retried(writer, reader):
     _publish(writer, 1)
-    reader._raw = _Interfering(reader._raw, writer, times=2)
+    reader._copy = _Interfering(reader._copy, writer, times=2)
     rec = reader.read()
     assert reader.torn_retries == 2
     assert rec["seq"] == 3 and rec["n"] == 3 and (rec["q"] == 3).all()  # whole, not torn

@@ -78,7 +78,7 @@ def test_snapshot_lookups():
 def test_status_line():
     line = status_line(snapshot())
     assert "\n" not in line
-    assert line.startswith("t=  12.3s throws 6 returned 5 (83%) streak 3/3 |")
+    assert line.startswith("t=  12.3s throws 6 caught 0 returned 5 (83%) streak 3/3 |")
     assert "plan p50 8.2 ms p99 31.0 ms" in line  # 8.25 rounds half to even
     assert "control p99 err 42 us overruns 3 run" in line
     assert line.endswith("watchdog ok")
@@ -95,7 +95,7 @@ def test_status_line_names_the_stage(stage):
 def test_status_line_before_anything_is_known():
     s = Snapshot(0.0, None, (), (), None, (), "ok")
     line = status_line(s)
-    assert "throws 0 returned 0 (-) streak 0/0" in line
+    assert "throws 0 caught 0 returned 0 (-) streak 0/0" in line
     assert "plan p50 - ms p99 - ms" in line
     assert "control p99 err - us overruns - - |" in line
 
@@ -109,7 +109,8 @@ def test_status_line_with_a_bad_stage_and_a_fault():
 
 def test_render_shows_the_run():
     out = text_of(render(snapshot()))
-    assert "juggle run   t = 12.3 s / 60 s   throws 6   returned 5 (83 %)   streak 3 (best 3)" \
+    assert ("juggle run   t = 12.3 s / 60 s   throws 6   caught 0   returned 5 (83 %)   "
+            "streak 3 (best 3)") \
         in out
     assert "flight_to_robot <- selected" in out
     assert "held_by_robot <- selected" not in out
@@ -126,7 +127,7 @@ def test_render_of_an_empty_snapshot():
     s = Snapshot(0.0, None, (view("sim", state="starting", beat_age=math.nan),), (), None, (),
                  "ok")
     out = text_of(render(s))
-    assert "throws 0   returned 0   streak 0 (best 0)" in out
+    assert "throws 0   caught 0   returned 0   streak 0 (best 0)" in out
     assert "/ " not in out.splitlines()[0]  # no duration
     assert "(" not in out.splitlines()[0].replace("(best 0)", "")  # no success rate
     assert "starting" in out
@@ -189,6 +190,7 @@ def throws(*outcomes):
     recs = np.zeros(len(outcomes), THROW)
     for i, o in enumerate(outcomes):
         recs[i]["index"], recs[i]["outcome"] = i, text(o, 24)
+        recs[i]["caught"] = o in (SUCCESS, "throw_missed")
     return recs
 
 
@@ -197,7 +199,8 @@ class FakeSupervisor:
         self.clock = _Clock()
         self.duration = 30.0
         self.notes_written = [("start", "supervisor", "run")]
-        self.throws = _Reader(throws(SUCCESS, "missed_catch"), throws(SUCCESS), throws())
+        self.throws = _Reader(throws(SUCCESS, "missed_catch"), throws("throw_missed", SUCCESS),
+                              throws())
         self.status = {name: _Reader(None) for name in PROCESSES}
         self.status["control"] = _Reader(
             status_record("control", 5, STATE_NAMES.index("running"), {"overruns": 2.0}))
@@ -231,9 +234,10 @@ def test_snapshot_taker_reads_the_channels():
     s = taker.take(sup)
     ctl = s.process("control")
     assert ctl is not None and ctl.beat_age == 0.5
-    assert s.outcomes == (True, False, True)
+    assert s.outcomes == (True, False, False, True)
+    assert s.catches == 3  # the robot caught the missed throw too
     assert s.watchdog == "fault: planning: heartbeat stalled"
-    assert "returned 2 (67%) streak 1/1" in status_line(s)
+    assert "caught 3 returned 2 (50%) streak 1/1" in status_line(s)
     text_of(render(s))
 
 
