@@ -12,9 +12,10 @@ control:
   rate_hz: 500.0
   kp: [150.0, 150.0, 150.0, 150.0]   # the paper's uniform gains
   kd: [10.0, 10.0, 10.0, 10.0]
-  stale_after: 0.03                  # juggle run: the simulated WAM is a process on a machine
-                                     # without a real-time kernel; a few ms of descheduling
-                                     # must not stop the arm (the real WAM keeps 0.006)
+  stale_after: 0.05                  # juggle run: the simulated WAM is a process on a machine
+                                     # without a real-time kernel, and the scripted partner's
+                                     # aim (an ODE solve per throw) stalls its physics for
+                                     # 10-30 ms; the real WAM keeps 0.006
 mocap:
   rate_hz: 100.0                     # the paper's simulation; the lab's OptiTrack runs at 125 Hz
   noise_std: [0.002, 0.002, 0.004]

@@ -3,8 +3,9 @@
 On every new ``balls`` record: the selected ball's touchdown prediction goes to
 :meth:`OnlinePlanner.update`; a new plan goes to the ``plan`` slot (the controller's) and the
 ``plans`` ring (the log); every call is logged in ``decisions``. A live plan starts after the
-measured solve time (:class:`~juggle.runtime.policies.LatencyEstimate`), so that it is ready
-when it takes effect. The fault injection ``runtime.inject: planner_error`` raises inside the
+measured solve time (:class:`~juggle.runtime.policies.LatencyEstimate`, one for new catches and
+one for the warm-started replans, which are several times faster), so that it is ready when it
+takes effect. The fault injection ``runtime.inject: planner_error`` raises inside the
 loop from ``runtime.inject_at`` on.
 """
 
@@ -14,7 +15,7 @@ import time
 from collections import deque
 
 from juggle.model.robot import load_robot
-from juggle.planning.online import OnlinePlanner
+from juggle.planning.online import VACANT, OnlinePlanner
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
 from juggle.runtime.codec import encode_plan, prediction_of
@@ -34,7 +35,11 @@ def run(node: Node) -> None:
     robot = load_robot(cfg.robot.model or None)
     online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
     online.planner.solver.on_iteration = lambda _it: node.beat()  # alive inside a long solve
-    latency = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max)
+    # start offsets for new catches (cold solves) and for replans (warm, several times faster)
+    # (from the plans that succeeded: a failed solve takes no effect, and its time is often
+    # the iteration cap's)
+    cold = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max, quantile=75, margin=1.3)
+    warm = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max, quantile=75, margin=1.3)
     balls = node.reader("balls")
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
     solves, m2p = Window(500), Window(500)
@@ -53,6 +58,9 @@ def run(node: Node) -> None:
         if rt.inject == "planner_error" and now >= rt.inject_at:
             raise InjectedFaultError(f"injected planner fault at t = {now:.2f} s")
         prediction = prediction_of(rec)
+        replan = (prediction is not None and prediction.ball == online.ball
+                  and online.phase(now) == VACANT)  # OnlinePlanner's own test for a replan
+        latency = warm if replan else cold
         online.latency = latency.value
         decision = online.update(now, prediction)
         calls += 1
@@ -67,13 +75,19 @@ def run(node: Node) -> None:
         d["solve_s"] = float("nan") if tried is None else tried.stats.total_time
         d["iterations"] = -1 if tried is None else tried.stats.iterations
         if tried is not None:
-            latency.add(tried.stats.total_time)
+            if decision.plan is not None:
+                latency.add(tried.stats.total_time)
             solves.add(tried.stats.total_time * 1e3)
         d["decision"] = DECISIONS.index(decision.code)
         d["plan_seq"] = plan.seq
-        if decision.plan is not None and decision.plan.trajectory is not None:
+        traj = None if decision.plan is None else decision.plan.trajectory
+        if traj is not None and node.clock.now() - traj.t_start > rt.plan_late_max:
+            online.withdraw()  # the arm would jump onto it: keep the current plan
+            d["decision"] = DECISIONS.index("late")
+            traj = None
+        if traj is not None:
             p = plan.staging
-            encode_plan(p, decision.plan.trajectory)
+            encode_plan(p, traj)
             p["plan_id"], p["ball"] = plan.seq + 1, d["ball"]
             p["balls_seq"], p["t_frame"] = last, float(rec["t_frame"])
             p["solve_s"] = decision.plan.stats.total_time
@@ -87,7 +101,7 @@ def run(node: Node) -> None:
         decisions.publish(node.clock.now())
         st = online.stats
         recent = [t for t in plan_times if now - t < 5.0]
-        node.set(calls=calls, cold=st.cold, warm=st.warm, failed=st.failed,
+        node.set(calls=calls, cold=st.cold, warm=st.warm, failed=st.failed + st.withdrawn,
                  skipped=st.skipped_rate + st.skipped_lead,
                  solve_ms_p50=solves.percentile(50), solve_ms_p99=solves.percentile(99),
                  replan_hz=len(recent) / 5.0, mocap_to_plan_ms_p50=m2p.percentile(50))

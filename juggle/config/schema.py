@@ -523,9 +523,14 @@ class RuntimeConfig:
         100, "This many mocap frames in a row with non-finite markers are a fault of the mocap "
         "stream: the run stops safely (single bad frames are rejected and counted).", ge=1,
     )
+    plan_late_max: float = setting(
+        0.1, "A live plan ready later than this after its start time is withdrawn (the arm "
+        "would jump onto it); the current plan stays [s].", ge=0,
+    )
     plan_latency_max: float = setting(
-        0.35, "Live plans start after the measured solve time (p90 of the last 20 solves, at "
-        "least planner.latency), at most this long after the prediction [s].", gt=0,
+        0.35, "Live plans start after the measured solve time (p75 of the last 20 successful "
+        "solves, times 1.3, kept apart for new catches and for warm replans; at least "
+        "planner.latency), at most this long after the prediction [s].", gt=0,
     )
     ring_seconds: float = setting(
         8.0, "Each ring channel holds this long of its stream [s] (a logger stalled for less "

@@ -8,7 +8,7 @@ overlapped the copy, and it tries again. The writer never waits for anyone.
 
 from __future__ import annotations
 
-from struct import pack_into, unpack_from
+from struct import pack_into
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -17,9 +17,8 @@ from juggle.ipc.layout import HEADER_BYTES, ChannelError
 from juggle.ipc.segment import Segment
 
 READ_TRIES = 200  # overlapped copies before a read falls back to the previous one
-_VIEWS = ("_buf",)  # the view of the segment, dropped by close()
-_STAMP = "<Q"  # the header's first word (little-endian uint64: x86-64 only, see juggle.ipc)
-_HEAD = "<Qd"  # a record's seq and t
+_VIEWS = ("_buf", "_hdr")  # the views of the segment, dropped by close()
+_HEAD = "<Qd"  # a record's seq and t (packed into the writer's private staging bytes)
 
 
 def slot_bytes(dtype: np.dtype) -> int:
@@ -30,17 +29,20 @@ def slot_bytes(dtype: np.dtype) -> int:
 class Slot:
     """The latest record of one writer. ``writer=True`` for the one process that writes.
 
-    Stamps and records move through ``struct`` and memoryview slices of the segment rather
-    than numpy calls: a publish after the writer's sleep costs a few us instead of 15-25 (the
-    one-way latency at 500 Hz is mostly that)."""
+    The stamp is read and written through a numpy uint64 view: one aligned 8-byte load or
+    store, never torn (``struct`` would move it byte by byte: a reader could see a half-written
+    stamp, even 0). The record's bytes move as one memoryview slice copy, cheaper than numpy's
+    structured copy (a publish right after the writer's sleep costs about 9 us instead of 20);
+    a torn copy of them is what the stamps catch."""
 
     def __init__(self, segment: Segment, dtype: np.dtype, writer: bool) -> None:
         self.segment = segment
         self.dtype = dtype
         self.writer = writer
         self._size = dtype.itemsize
-        self._buf = segment.bytes_view(0, HEADER_BYTES + dtype.itemsize)
-        self._seq = unpack_from(_STAMP, self._buf, 0)[0] // 2  # a writer continues the count
+        self._hdr = segment.array(np.uint64, 1, 0)  # the stamp: single 8-byte accesses
+        self._buf = segment.bytes_view(HEADER_BYTES, dtype.itemsize)  # the record's bytes
+        self._seq = int(self._hdr[0]) // 2  # a writer continues the count
         self.staging = np.zeros(1, dtype=dtype)  # the writer fills this, then publishes
         self._staging_mv = memoryview(self.staging.view(np.uint8))  # type: ignore[arg-type]
         self.torn_retries = 0  # reader: copies that overlapped a write
@@ -61,7 +63,7 @@ class Slot:
     @property
     def seq(self) -> int:
         """The sequence number of the latest complete record (0: none yet)."""
-        return int(unpack_from(_STAMP, self._buf, 0)[0]) // 2
+        return int(self._hdr[0]) // 2
 
     def publish(self, t: float, record: np.ndarray | None = None) -> int:
         """Write ``record`` (default: :attr:`staging`) with time ``t`` [s]; returns its seq."""
@@ -75,17 +77,17 @@ class Slot:
             if arr.dtype != self.dtype:
                 raise ChannelError(f"channel {self.name}: a record of another layout")
             data = memoryview(arr.view(np.uint8))  # type: ignore[arg-type]
-        pack_into(_HEAD, data, 0, n, t)  # seq, t: the record's first two words
-        buf = self._buf
-        pack_into(_STAMP, buf, 0, 2 * n - 1)  # odd: writing
-        buf[HEADER_BYTES:] = data
-        pack_into(_STAMP, buf, 0, 2 * n)  # even: complete
+        pack_into(_HEAD, data, 0, n, t)  # seq, t: the record's first two words (private)
+        hdr = self._hdr
+        hdr[0] = 2 * n - 1  # odd: writing
+        self._buf[:] = data
+        hdr[0] = 2 * n  # even: complete
         self._seq = n  # counted once written: a publish that failed (closed end) is not
         return n
 
     def _copy(self) -> bytearray:
         """The record's bytes, copied out of the segment."""
-        return bytearray(self._buf[HEADER_BYTES:])
+        return bytearray(self._buf)
 
     def read(self) -> np.void | None:
         """A copy of the latest complete record, or None if nothing was published yet.
@@ -94,16 +96,16 @@ class Slot:
         writer was preempted in the middle of one), it returns the previous consistent copy
         this end read (None if there is none) and counts it in :attr:`busy`; the caller sees
         the old ``seq`` and ``t``, i.e. a stale value."""
-        buf = self._buf
+        hdr = self._hdr
         for _ in range(READ_TRIES):
-            s1 = unpack_from(_STAMP, buf, 0)[0]
+            s1 = int(hdr[0])
             if s1 == 0:
                 return None
             if s1 & 1:
                 self.torn_retries += 1
                 continue
             raw = self._copy()
-            if unpack_from(_STAMP, buf, 0)[0] == s1:
+            if int(hdr[0]) == s1:
                 out = np.frombuffer(raw, dtype=self.dtype)[0]
                 self._last = out
                 return out
@@ -113,7 +115,7 @@ class Slot:
 
     def read_new(self, after: int) -> np.void | None:
         """The latest record if its seq is above ``after``, else None (cheap when unchanged)."""
-        if unpack_from(_STAMP, self._buf, 0)[0] // 2 <= after:
+        if int(self._hdr[0]) // 2 <= after:
             return None
         rec = self.read()
         return rec if rec is not None and int(rec["seq"]) > after else None

@@ -81,6 +81,7 @@ class OnlineStats:
     failed: int = 0
     skipped_rate: int = 0
     skipped_lead: int = 0
+    withdrawn: int = 0
     solve_times: list[float] = field(default_factory=list)
 
 
@@ -99,6 +100,7 @@ class OnlinePlanner:
         self.current: Plan | None = None
         self.ball: int | None = None  # the ball the current plan catches
         self._last_solve = -np.inf
+        self._previous: tuple[Plan | None, int | None] | None = None
         self.stats = OnlineStats()
 
     @property
@@ -123,6 +125,15 @@ class OnlinePlanner:
         if traj is None:
             return self.rest.copy(), np.zeros(4), np.zeros(4)
         return traj.sample(t)
+
+    def withdraw(self) -> None:
+        """The newest plan did not reach the arm (the live system drops a plan that is ready
+        too late): the plan before it is current again. Once per plan; counted."""
+        if self._previous is None:
+            return
+        self.current, self.ball = self._previous
+        self._previous = None
+        self.stats.withdrawn += 1
 
     def update(self, now: float, prediction: Prediction | None) -> Decision:
         """One call per new prediction (or with None when no ball is selected)."""
@@ -164,6 +175,7 @@ class OnlinePlanner:
             self.stats.warm += 1
         else:
             self.stats.cold += 1
+        self._previous = (self.current, self.ball)
         self.current, self.ball = plan, prediction.ball
         kind = "replanned" if same else "new catch"
         return Decision(plan, phase, f"{kind}: {plan.status} in {plan.stats.iterations} "

@@ -48,7 +48,7 @@ STATE_NAMES = ("starting", "ready", "running", "stopped", "fault")
 # controller modes (juggle.control.Mode order)
 MODES = ("track", "hold", "damp", "idle")
 # planner decisions
-DECISIONS = ("none", "planned", "failed", "skipped")
+DECISIONS = ("none", "planned", "failed", "skipped", "late")  # late: solved, withdrawn
 
 # named statistics each process publishes in status.<proc> (float64 each)
 STATS: dict[str, tuple[str, ...]] = {

@@ -437,6 +437,9 @@ class _PlannerCheck:
         live = DECISIONS[int(rec["decision"])] if 0 <= int(rec["decision"]) < len(DECISIONS) \
             else f"code {int(rec['decision'])}"
         code = decision_code(decision)
+        if live == "late" and code == "planned":  # the live process withdrew it: ready too late
+            online.withdraw()
+            code = "late"
         self.recorded[live] += 1
         self.replayed[code] += 1
         found: list[tuple[str, str]] = []

@@ -66,6 +66,7 @@ def _planner(dec: np.ndarray | None) -> dict[str, Any]:
     span = float(dec["t"][-1] - dec["t"][0]) if len(dec) > 1 else math.nan
     return {
         "calls": len(dec), "plans": codes.get("planned", 0), "failed": codes.get("failed", 0),
+        "withdrawn_late": codes.get("late", 0),
         "skipped": codes.get("skipped", 0),
         "solve_ms_p50": _pct(solved, 50, 1e3), "solve_ms_p99": _pct(solved, 99, 1e3),
         "plan_rate_hz": _num(codes.get("planned", 0) / span, 3) if span > 0 else None,

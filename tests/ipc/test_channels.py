@@ -135,11 +135,14 @@ def test_slot_between_processes_is_never_torn():
     proc, stop, done = _start_writer(spec, prefix, 10**9)
     try:
         got = []
+        nones_after_first = 0
         deadline = time.monotonic() + SLOT_SECONDS
         for _ in range(SLOT_READS):
             rec = reader.read()  # the previous copy again when every try overlapped a write
             if rec is not None:
                 got.append(rec)
+            elif got:
+                nones_after_first += 1  # a torn stamp read as 0 (struct writes byte-wise)
             if time.monotonic() > deadline:
                 break
     finally:
@@ -149,6 +152,7 @@ def test_slot_between_processes_is_never_torn():
         unlink_all(segments)
     records = np.array(got, dtype=CHECK_DTYPE)
     assert inconsistent(records).size == 0
+    assert nones_after_first == 0  # once there is a record, a read always gives one
     seqs = records["seq"].astype(np.int64)
     assert (np.diff(seqs) >= 0).all()  # never backwards
     assert len(np.unique(seqs)) >= 200
