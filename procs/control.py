@@ -86,7 +86,7 @@ def run(node: Node) -> None:
         c["t_tick"], c["period_err"], c["t_state"] = cmd.t, err, t_state
         c["q"], c["qd"], c["tau"], c["mode"] = q, qd, cmd.tau, mode
         c["stage"], c["plan_seq"] = controller.stage.value.encode(), plan_seq
-        log.publish(now)
+        log.publish(node.clock.now())  # t - t_tick: the tick's work
         if clock.ticks % 50 == 0:
             st = controller.stats
             node.set(ticks=clock.ticks, overruns=clock.overruns,

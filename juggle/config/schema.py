@@ -490,7 +490,8 @@ class RuntimeConfig:
     watchdog_periods: int = setting(
         50, "A process that has not beaten for this many of its periods is stalled: the run "
         "stops safely (periods: sim 1 ms, control 1/control.rate_hz, mocap 1/mocap.rate_hz, "
-        "tracking 1/mocap.rate_hz, planning 20 ms (it beats per poll and per SQP iteration), "
+        "tracking 1/mocap.rate_hz, planning 50 ms (it beats per poll and per SQP iteration; "
+        "one iteration has taken over 1 s here), "
         "logger 20 ms) ...", ge=2,
     )
     watchdog_min: float = setting(
@@ -512,11 +513,11 @@ class RuntimeConfig:
         "than this [s], as the real WAM's safety module does.", gt=0,
     )
     planner_silence: float = setting(
-        0.5, "The control process holds the last setpoint when the planning process has not "
+        1.5, "The control process holds the last setpoint when the planning process has not "
         "beaten for this long [s] ...", gt=0,
     )
     planner_timeout: float = setting(
-        2.0, "... and stops the arm safely after this long [s] (keep it above the "
+        3.0, "... and stops the arm safely after this long [s] (keep it above the "
         "supervisor's planning stall limit, so that the fault names the planner).", gt=0
     )
     invalid_frames: int = setting(

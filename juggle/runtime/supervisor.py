@@ -78,7 +78,9 @@ def periods(cfg: Config) -> dict[str, float]:
     """Each process's nominal cycle [s] (the unit of ``runtime.watchdog_periods``)."""
     return {"sim": cfg.sim.timestep, "control": 1.0 / cfg.control.rate_hz,
             "mocap": 1.0 / cfg.mocap.rate_hz, "tracking": 1.0 / cfg.mocap.rate_hz,
-            "planning": 0.02, "logger": 0.02}  # planning beats per poll and per SQP iteration
+            # planning beats per poll and per SQP iteration, but one iteration (an OSQP
+            # solve) has taken over 1 s on this VM: its period counts as 50 ms
+            "planning": 0.05, "logger": 0.02}
 
 
 def new_run_dir(base: str | Path) -> Path:

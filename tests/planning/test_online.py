@@ -102,3 +102,31 @@ def test_failed_plan_keeps_the_current_one(planner):
     d = online.update(0.1, far)
     assert d.plan is None and d.attempted is not None and not d.attempted.ok
     assert online.current is plan and online.stats.failed == 1
+
+
+def test_withdrawn_plan_gives_back_the_one_before(planner):
+    online = OnlinePlanner(planner, CFG)
+    first = online.update(0.0, _catch(0.7)).plan
+    now = 1.0 / CFG.planner.rate_hz + 0.001
+    second = online.update(now, _catch(0.695, 0.01)).plan
+    assert second is not None and online.current is second
+    assert online.update(now + 0.001, _catch(0.695)).code == "skipped"  # the rate limit
+    online.withdraw()  # the live process: the replan was ready too late
+    assert online.current is first and online.ball == 1
+    assert online.stats.withdrawn == 1
+    online.withdraw()  # once per plan: nothing older to give back
+    assert online.current is first and online.stats.withdrawn == 1
+    # the next replan starts from the plan the arm really follows
+    later = now + 2.0 / CFG.planner.rate_hz
+    d = online.update(later, _catch(0.69, 0.01))
+    q, qd, qdd = first.trajectory.sample(later + CFG.planner.latency)
+    np.testing.assert_allclose(d.plan.trajectory.states[0], np.concatenate([q, qd, qdd]),
+                               atol=1e-12)
+
+
+def test_withdrawing_a_first_plan_leaves_the_arm_idle(planner):
+    online = OnlinePlanner(planner, CFG)
+    d = online.update(0.0, _catch(0.7))
+    assert d.code == "planned"
+    online.withdraw()
+    assert online.current is None and online.ball is None and online.phase(0.1) == IDLE
