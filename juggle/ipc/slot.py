@@ -17,7 +17,7 @@ from juggle.ipc.layout import HEADER_BYTES, ChannelError
 from juggle.ipc.segment import Segment
 
 READ_TRIES = 200  # overlapped copies before a read falls back to the previous one
-_VIEWS = ("_buf", "_hdr")  # the views of the segment, dropped by close()
+_VIEWS = ("_buf", "_hdr", "_stamp")  # the views of the segment, dropped by close()
 _HEAD = "<Qd"  # a record's seq and t (packed into the writer's private staging bytes)
 
 
@@ -29,25 +29,28 @@ def slot_bytes(dtype: np.dtype) -> int:
 class Slot:
     """The latest record of one writer. ``writer=True`` for the one process that writes.
 
-    The stamp is read and written through a numpy uint64 view: one aligned 8-byte load or
-    store, never torn (``struct`` would move it byte by byte: a reader could see a half-written
-    stamp, even 0). The record's bytes move as one memoryview slice copy, cheaper than numpy's
-    structured copy (a publish right after the writer's sleep costs about 9 us instead of 20);
-    a torn copy of them is what the stamps catch."""
+    The stamp is read and written through a memoryview cast to ``Q`` (native uint64): one
+    aligned 8-byte load or store, as a numpy uint64 view would be, at a third of the cost
+    (``struct``'s ``<Q`` would move it byte by byte: a reader saw a half-written stamp, even
+    0; tests/ipc/test_channels.py checks for that). The record's bytes move as one memoryview
+    slice copy, cheaper than numpy's structured copy (a publish right after the writer's sleep
+    costs about 9 us instead of 20); a torn copy of them is what the stamps catch."""
 
     def __init__(self, segment: Segment, dtype: np.dtype, writer: bool) -> None:
         self.segment = segment
         self.dtype = dtype
         self.writer = writer
         self._size = dtype.itemsize
-        self._hdr = segment.array(np.uint64, 1, 0)  # the stamp: single 8-byte accesses
+        self._hdr = segment.array(np.uint64, 1, 0)  # the stamp, for tests and tools
+        self._stamp = segment.bytes_view(0, 8).cast("Q")  # the stamp: single 8-byte accesses
         self._buf = segment.bytes_view(HEADER_BYTES, dtype.itemsize)  # the record's bytes
-        self._seq = int(self._hdr[0]) // 2  # a writer continues the count
+        self._seq = self._stamp[0] // 2  # a writer continues the count
         self.staging = np.zeros(1, dtype=dtype)  # the writer fills this, then publishes
         self._staging_mv = memoryview(self.staging.view(np.uint8))  # type: ignore[arg-type]
         self.torn_retries = 0  # reader: copies that overlapped a write
         self.busy = 0  # reads that fell back to the previous copy (writer preempted mid-write)
         self._last: np.void | None = None
+        self._last_seq = 0
 
     if not TYPE_CHECKING:  # hidden from mypy, which would give every unknown attribute its type
         def __getattr__(self, name):
@@ -63,7 +66,7 @@ class Slot:
     @property
     def seq(self) -> int:
         """The sequence number of the latest complete record (0: none yet)."""
-        return int(self._hdr[0]) // 2
+        return int(self._stamp[0]) // 2
 
     def publish(self, t: float, record: np.ndarray | None = None) -> int:
         """Write ``record`` (default: :attr:`staging`) with time ``t`` [s]; returns its seq."""
@@ -78,10 +81,10 @@ class Slot:
                 raise ChannelError(f"channel {self.name}: a record of another layout")
             data = memoryview(arr.view(np.uint8))  # type: ignore[arg-type]
         pack_into(_HEAD, data, 0, n, t)  # seq, t: the record's first two words (private)
-        hdr = self._hdr
-        hdr[0] = 2 * n - 1  # odd: writing
+        stamp = self._stamp
+        stamp[0] = 2 * n - 1  # odd: writing
         self._buf[:] = data
-        hdr[0] = 2 * n  # even: complete
+        stamp[0] = 2 * n  # even: complete
         self._seq = n  # counted once written: a publish that failed (closed end) is not
         return n
 
@@ -96,29 +99,33 @@ class Slot:
         writer was preempted in the middle of one), it returns the previous consistent copy
         this end read (None if there is none) and counts it in :attr:`busy`; the caller sees
         the old ``seq`` and ``t``, i.e. a stale value."""
-        hdr = self._hdr
+        return self._read()[0]
+
+    def _read(self) -> tuple[np.void | None, int]:
+        """(record, its seq): the newest consistent copy, or the fallback (see :meth:`read`)."""
+        stamp = self._stamp
         for _ in range(READ_TRIES):
-            s1 = int(hdr[0])
+            s1 = stamp[0]
             if s1 == 0:
-                return None
+                return None, 0
             if s1 & 1:
                 self.torn_retries += 1
                 continue
             raw = self._copy()
-            if int(hdr[0]) == s1:
+            if stamp[0] == s1:
                 out = np.frombuffer(raw, dtype=self.dtype)[0]
-                self._last = out
-                return out
+                self._last, self._last_seq = out, s1 // 2
+                return out, s1 // 2
             self.torn_retries += 1
         self.busy += 1
-        return None if self._last is None else self._last.copy()
+        return (None, 0) if self._last is None else (self._last.copy(), self._last_seq)
 
     def read_new(self, after: int) -> np.void | None:
         """The latest record if its seq is above ``after``, else None (cheap when unchanged)."""
-        if int(self._hdr[0]) // 2 <= after:
+        if self._stamp[0] // 2 <= after:
             return None
-        rec = self.read()
-        return rec if rec is not None and int(rec["seq"]) > after else None
+        rec, seq = self._read()
+        return rec if seq > after else None
 
     def close(self) -> None:
         """Drop the views and detach (idempotent); using this end afterwards raises
