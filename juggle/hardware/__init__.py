@@ -1,0 +1,1 @@
+"""Lab hardware: the WAM over CAN, OptiTrack NatNet."""
