@@ -21,7 +21,7 @@ from juggle.runtime.codec import decode_plan
 from juggle.runtime.node import Node
 from juggle.runtime.policies import PlannerSilence, Window
 from juggle.runtime.records import FAULT, MODES
-from juggle.runtime.robot_link import SimRobotLink
+from juggle.runtime.robot_link import CanRobotLink, SimRobotLink
 
 STAGES = tuple(Stage)
 FIRST_STATE_TIMEOUT = 2.0  # [s] of run time for the robot backend's first joint state
@@ -33,7 +33,7 @@ def run(node: Node) -> None:
     robot = load_robot(cfg.robot.model or None)
     controller = Controller(robot, ControllerSettings.from_config(cfg))
     kin = Kinematics(robot)
-    link = SimRobotLink(node)
+    link = _link(node)
     plans = node.reader("plan")
     planner_status = node.reader("status.planning")
     robot_out = node.writer("robot")
@@ -96,6 +96,25 @@ def run(node: Node) -> None:
                      clipped=st.clipped, safe_stops=st.safe_stops,
                      plan_latency_us_p50=plan_lat.percentile(50),
                      plan_latency_us_p99=plan_lat.percentile(99),
-                     planner_silent=silence.silent_for(now))
+                     planner_silent=silence.silent_for(now),
+                     can_errors=getattr(link, "errors", 0))
         node.beat()
     link.send_idle(node.clock.now())
+    if isinstance(link, CanRobotLink):
+        link.close()
+
+
+def _link(node: Node) -> SimRobotLink | CanRobotLink:
+    """The robot backend ``runtime.robot`` names. Over CAN, a safety stop of the WAM is a
+    fault of this process; a missed cycle is only counted and shown in its message (the
+    controller's stale-state check stops the arm if the bus stays quiet)."""
+    if node.cfg.runtime.robot != "can":
+        return SimRobotLink(node)
+
+    def report(message: str, fatal: bool) -> None:
+        if fatal:
+            node.fault(message)
+        elif node.state != FAULT:
+            node.message = message
+
+    return CanRobotLink(node.cfg.can, lambda: node.clock.now(), report)

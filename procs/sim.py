@@ -8,10 +8,21 @@ Each step applies the newest command from the control process, unless that is ol
 WAM's safety module does when its controller goes quiet. It publishes the joint state
 (``joints``, the encoders), the visible balls (``truth``, for the simulated cameras) and the
 ground truth of every decided throw (``throws``).
+
+With ``runtime.robot: can`` (software in the loop) the arm is driven by a
+:class:`~juggle.hardware.wam.WamEmulator` on node ``can.emulator_node`` of the CAN bus
+instead of the ``command`` slot: its pucks' torques go to the world's actuators
+(:class:`~juggle.sim.wam_arm.WorldArm`), its frames are served after every physics step and
+every loop iteration (non-blocking), and its safety module's clock is the simulated time.
+Before the run a thread serves the driver's setup and presses the operator's Shift-activate
+once the driver has connected. The emulator's heartbeat fault (no position requests for
+``can.heartbeat_timeout``) idles the arm: that is the robot's watchdog then, reported as
+``idle_watchdog``.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 
 # The partner aims with scipy.integrate: importing it at the first throw would stall the
@@ -54,27 +65,86 @@ def run(node: Node) -> None:
     j = joints.staging
     j["t_state"], j["q"], j["qd"] = 0.0, q, qd  # the encoders before the start
     joints.publish(0.0)
-    if not node.ready(rt.start_timeout):
-        return
+    emu = _emulator(node, world) if rt.robot == "can" else None
+    if emu is None:
+        started = node.ready(rt.start_timeout)
+    else:
+        done = threading.Event()
+        setup = threading.Thread(target=_serve_setup, args=(emu, done), daemon=True)
+        setup.start()
+        try:
+            started = node.ready(rt.start_timeout)
+        finally:
+            done.set()
+            setup.join(2.0)
+    try:
+        if started:
+            _loop(node, world, commands, plans, joints, truth, decided, emu)
+    finally:
+        if emu is not None:
+            emu.bus.shutdown()
+
+
+def _emulator(node: Node, world: World):
+    """The WAM emulator on the sim's node of the CAN bus, driving the world's arm."""
+    from juggle.hardware.wam import EmulatorConfig, WamEmulator, open_bus
+    from juggle.sim.wam_arm import WorldArm
+
+    c = node.cfg.can
+    bus = open_bus(c.bus_settings(c.emulator_node))
+    return WamEmulator(bus, WorldArm(world, lambda: node.clock.now()), EmulatorConfig(
+        zeroed=True, heartbeat_timeout=c.heartbeat_timeout))
+
+
+def _connected(emu) -> bool:
+    """The driver has connected: every puck awake and IFAULT set (connect()'s last step)."""
+    return all(p.ready for p in emu.pucks) and emu.safety.ifault > 0
+
+
+def _serve_setup(emu, done: threading.Event) -> None:
+    """Before the run: serve the driver's setup; Shift-activate once it has connected."""
+    pressed = False
+    while not done.is_set():
+        emu.serve(0.002)
+        if not pressed and _connected(emu):
+            pressed = emu.shift_activate()
+
+
+def _serve(emu) -> None:
+    """Answer the pending frames, unless the world lags the run clock by more than the arm's
+    extrapolation (a stall): then the positions would be from the past, and the next ones from
+    the present, a false speed; the driver times out and holds its last state instead."""
+    while emu.arm.lag() <= emu.arm.max_lead and emu.serve(0.0):
+        pass
+
+
+def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu) -> None:
+    rt = node.cfg.runtime
     zero = np.zeros(4)
     idle_since = 0.0
     steps = plan_seq = 0
-    dt = cfg.sim.timestep
+    dt = node.cfg.sim.timestep
     while node.running:
         now = node.clock.now()
         while world.time + dt <= now:
-            cmd = commands.read()
             t = world.time
-            if cmd is None or t - float(cmd["t"]) > rt.robot_watchdog:
-                tau = zero
-                if cmd is not None and not idle_since:
-                    idle_since = t  # the controller went quiet: idle the arm
-            else:
-                tau = zero if int(cmd["mode"]) == IDLE else cmd["tau"]
+            if emu is None:
+                cmd = commands.read()
+                if cmd is None or t - float(cmd["t"]) > rt.robot_watchdog:
+                    tau = zero
+                    if cmd is not None and not idle_since:
+                        idle_since = t  # the controller went quiet: idle the arm
+                else:
+                    tau = zero if int(cmd["mode"]) == IDLE else cmd["tau"]
+                world.set_torque(tau)
             world.before_physics(t)
-            world.set_torque(tau)
             world.physics_step()
             steps += 1
+            if emu is not None:
+                emu.advance(dt)  # the safety module's checks on the simulated clock
+                if not idle_since and "heartbeat" in emu.safety.faults_seen:
+                    idle_since = world.time  # no position requests: the arm idles
+                _serve(emu)
             q, qd = world.joint_state()
             j = joints.staging
             j["t_state"], j["q"], j["qd"] = world.time, q, qd
@@ -84,6 +154,8 @@ def run(node: Node) -> None:
             tr["t_sim"], tr["n"] = world.time, len(pos)
             tr["pos"][0][:len(pos)] = pos
             truth.publish(node.clock.now())
+        if emu is not None:
+            _serve(emu)
         plan_seq = _mark_planned(world, plans, plan_seq)
         node.set(sim_time=world.time, lag_ms=(node.clock.now() - world.time) * 1e3,
                  steps=steps, throws=world.partner.throws, decided=decided["n"],

@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
         sim_cmd,
         sweep_cmd,
         track_cmd,
+        wam_cmd,
     )
 
     parser = argparse.ArgumentParser(
@@ -48,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim_cmd.register(sub)
     sweep_cmd.register(sub)
     run_cmd.register(sub)
+    wam_cmd.register(sub)
     replay_cmd.register(sub)
     return parser
 

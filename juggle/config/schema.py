@@ -459,6 +459,62 @@ class LoggingConfig:
 
 
 @dataclass(frozen=True)
+class CanConfig:
+    """The WAM over CAN (``runtime.robot: can``)."""
+
+    interface: str = setting(
+        "juggle_shm", "python-can interface of the bus: juggle_shm (the shared-memory bus "
+        "between the control and sim processes, software in the loop; `juggle run` creates "
+        "it), or the lab's adapter (socketcan, pcan, kvaser, ...).",
+    )
+    channel: str = setting(
+        "juggle-sil", "python-can channel: the shared-memory bus's name, or the adapter's "
+        "(can0, PCAN_USBBUS1, ...).",
+    )
+    bitrate: int = setting(
+        1_000_000, "Bit rate [bit/s] (the WAM's bus runs at 1 Mbit/s; SocketCAN takes it from "
+        "`ip link` instead).", gt=0,
+    )
+    node: int = setting(0, "juggle_shm: the bus node of the control process (the host).", ge=0)
+    emulator_node: int = setting(
+        1, "juggle_shm: the bus node of the sim process's WAM emulator.", ge=0
+    )
+    velocity_limit: float = setting(
+        5.0, "Safety module velocity fault (VL2) set at startup [m/s] at the elbow and end "
+        "point (the warning VL1 is 0.9 of it). Barrett's samples use 1.5 m/s, but a juggling "
+        "throw and catch move the funnel at 3-4 m/s: 5 m/s leaves margin above the task and "
+        "still faults a runaway arm.", gt=0,
+    )
+    torque_limit: int = setting(
+        8000, "Safety module torque fault (TL2) set at startup [puck counts per motor] (the "
+        "warning TL1 is 0.9 of it; the pucks saturate at 8191).", gt=0, le=8191,
+    )
+    activate_timeout: float = setting(
+        60.0, "At startup, the control process waits this long for the operator's "
+        "Shift-activate on the pendant [s] (the sim process presses it in software in the "
+        "loop).", gt=0,
+    )
+    heartbeat_timeout: float = setting(
+        0.2, "The WAM emulator's safety module idles the arm (heartbeat fault) when no "
+        "position request came for this long [s] of simulated time: the robot's own watchdog "
+        "when the control process dies (the real one is in Barrett's firmware).", gt=0,
+    )
+
+    def validate(self, prefix: str) -> None:
+        if self.interface == "juggle_shm" and self.node == self.emulator_node:
+            raise ConfigError(f"{_join(prefix, 'node')} and {_join(prefix, 'emulator_node')} "
+                              f"must differ, both are {self.node}")
+
+    def bus_settings(self, node: int | None = None) -> dict:
+        """python-can keyword arguments of the bus (``node``: the juggle_shm node to open)."""
+        out: dict = {"interface": self.interface, "channel": self.channel,
+                     "bitrate": self.bitrate}
+        if self.interface == "juggle_shm":
+            out["node"] = self.node if node is None else node
+        return out
+
+
+@dataclass(frozen=True)
 class RuntimeConfig:
     """The live system of `juggle run`: processes, watchdogs and safe stop."""
 
@@ -468,7 +524,9 @@ class RuntimeConfig:
     )
     robot: str = setting(
         "sim", "The robot backend of the control process: sim (the simulated WAM of the sim "
-        "process).", choices=("sim",),
+        "process, over shared-memory slots) or can (the WAM over CAN, see the can section: "
+        "software in the loop with the sim process's WAM emulator, or the lab's WAM).",
+        choices=("sim", "can"),
     )
     sim_cpu: int = setting(0, "CPU of the sim process (-1: any).", ge=-1)
     mocap_cpu: int = setting(0, "CPU of the mocap process (-1: any).", ge=-1)
@@ -567,3 +625,4 @@ class Config:
     sweep: SweepConfig = section(SweepConfig, "The ablation sweep of `juggle sweep`.")
     logging: LoggingConfig = section(LoggingConfig, "Run logs.")
     runtime: RuntimeConfig = section(RuntimeConfig, "The live system (`juggle run`).")
+    can: CanConfig = section(CanConfig, "The WAM over CAN (`runtime.robot: can`).")

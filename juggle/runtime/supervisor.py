@@ -13,7 +13,8 @@ Life of a run:
    until the arm is still, holds, then idles) and wait for idle; if the control process
    itself is dead, the simulated WAM's own watchdog idles the arm;
 6. shut the processes down in order (a stalled or unresponsive one is killed), let the logger
-   drain, write ``summary.json``, unlink the channels.
+   drain, write ``summary.json``, unlink the channels (and the shared-memory CAN bus of
+   software in the loop, ``runtime.robot: can``, which it creates with the channels).
 
 Exit status: 0 for a requested stop (signal or duration), 1 for a fault, with one line naming
 the process and the reason.
@@ -131,6 +132,11 @@ class Supervisor:
         if not memory_ordering_ok():
             self._warn("this CPU is not x86-64: the channels' memory ordering is unverified")
         segments = create_all(self.specs, self.prefix)
+        try:
+            bus = self._create_bus()
+        except BaseException:
+            unlink_all(segments)
+            raise
         old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             for s in old:
@@ -142,7 +148,22 @@ class Supervisor:
                 signal.signal(s, h)
             self._close()
             unlink_all(segments)
+            if bus is not None:
+                bus.close()
         return outcome
+
+    def _create_bus(self) -> Any:
+        """The shared-memory CAN bus of software in the loop (``runtime.robot: can`` on
+        ``can.interface: juggle_shm``), or None. A bus left by a crashed run is removed."""
+        c = self.cfg.can
+        if self.rt.robot != "can" or c.interface != "juggle_shm":
+            return None
+        from juggle.hardware.canbus import create_bus, unlink_stale
+
+        removed = unlink_stale(c.channel)
+        if removed:
+            self._warn(f"removed the stale CAN bus {c.channel} of a crashed run")
+        return create_bus(c.channel, max(c.node, c.emulator_node) + 1)
 
     def _open(self) -> None:
         spec = {s.name: s for s in self.specs}
@@ -295,8 +316,10 @@ class Supervisor:
             return
         while time.monotonic() < deadline and sim.exitcode is None:
             if self.stat("sim", "idle_watchdog") > 0:
-                self._note("robot_watchdog", "sim", "no commands: the simulated WAM idled "
-                           "the arm")
+                how = ("no position requests: the WAM emulator's heartbeat fault idled the arm"
+                       if self.rt.robot == "can" else
+                       "no commands: the simulated WAM idled the arm")
+                self._note("robot_watchdog", "sim", how)
                 return
             time.sleep(POLL)
         self._note("robot_watchdog_timeout", "sim", "the simulated WAM did not report idle")

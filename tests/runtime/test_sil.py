@@ -1,0 +1,175 @@
+"""Software in the loop: the control process drives the sim process's WAM emulator over the
+shared-memory CAN bus (config/sil.yaml). Unit tests of the pieces first (one process, the
+emulator on python-can's virtual bus), then two live runs (a clean one, kill -9 of control).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import threading
+
+import can
+import numpy as np
+import pytest
+
+from juggle.config import load_config
+from juggle.config.loader import REPO_ROOT
+from juggle.control.command import Command, Mode
+from juggle.hardware.wam import EmulatorConfig, WamEmulator
+from juggle.model.robot import load_robot
+from juggle.runtime.robot_link import CanRobotLink
+from juggle.sim.wam_arm import WorldArm
+from juggle.sim.world import World
+from tests.runtime.conftest import start_live, wait_for, wait_live
+from tests.runtime.test_live import _faulted, _pid
+
+SIL = load_config(REPO_ROOT / "config/sil.yaml")
+_names = itertools.count()
+
+
+def test_sil_config_selects_the_can_backend():
+    assert SIL.runtime.robot == "can" and SIL.runtime.mocap_source == "sim"
+    assert SIL.can.bus_settings() == {"interface": "juggle_shm", "channel": "juggle-sil",
+                                      "bitrate": 1_000_000, "node": 0}
+    assert SIL.can.bus_settings(SIL.can.emulator_node)["node"] == 1
+    assert SIL.can.velocity_limit > 1.5
+
+
+def test_world_arm_applies_torques_and_reads_the_world():
+    world = World(SIL, load_robot(None), 1, False, np.random.default_rng(0), throws=0)
+    arm = WorldArm(world)
+    q0, qd0 = arm.joint_state()
+    np.testing.assert_allclose(q0, SIL.robot.rest_q)
+    tau = np.array([1.0, -2.0, 0.5, 0.25])
+    arm.apply(tau)
+    np.testing.assert_array_equal(world.data.ctrl[:4], tau)
+    t = world.time
+    arm.step(0.01)  # stepping stays the world owner's
+    assert world.time == t
+    for _ in range(5):
+        world.physics_step()
+    q, qd = arm.joint_state()
+    np.testing.assert_array_equal(q, world.joint_state()[0])
+    assert not np.allclose(qd, qd0)
+    arm.set_state(np.array(SIL.robot.rest_q), None)
+    np.testing.assert_allclose(arm.joint_state()[1], 0.0)
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.fixture
+def sil_pair():
+    """An emulator (zeroed, serving in a thread, active once the driver connected) and a
+    CanRobotLink on one virtual bus."""
+    channel = f"sil-{os.getpid()}-{next(_names)}"
+    emu_bus = can.Bus(interface="virtual", channel=channel)
+    host_bus = can.Bus(interface="virtual", channel=channel)
+    emu = WamEmulator(emu_bus, config=EmulatorConfig(zeroed=True, heartbeat_timeout=10.0))
+    emu.start()
+    pressed = {"n": 0}
+    stop = threading.Event()
+
+    def operator():
+        while not stop.is_set() and not pressed["n"]:
+            if all(p.ready for p in emu.pucks) and emu.safety.ifault > 0:
+                pressed["n"] += emu.shift_activate()
+            stop.wait(0.005)
+
+    th = threading.Thread(target=operator, daemon=True)
+    th.start()
+    reports: list[tuple[str, bool]] = []
+    clock = _Clock()
+    cfg = SIL.can
+    link = CanRobotLink(cfg, clock, lambda m, f: reports.append((m, f)), bus=host_bus)
+    yield emu, link, clock, reports
+    stop.set()
+    th.join(1.0)
+    emu.stop()
+    emu_bus.shutdown()
+    host_bus.shutdown()
+
+
+def test_can_link_sets_limits_starts_and_reads(sil_pair):
+    emu, link, clock, reports = sil_pair
+    assert link.driver.armed
+    state = emu.safety
+    assert state.vl2 > 1.5 * 0x1000  # the juggling limit, not the 1.5 m/s default
+    assert state.tl2 == SIL.can.torque_limit
+    clock.t = 1.25
+    t, q, _ = link.read()
+    assert t == 1.25
+    np.testing.assert_allclose(q, emu.arm.joint_state()[0], atol=2e-3)
+    link.send(Command(t=1.25, tau=np.array([2.0, 0.0, 0.0, 0.0]), mode=Mode.TRACK, reason=""))
+    link.read()  # the torque frame is handled before the next request's reply
+    assert abs(emu.applied_torque()[0] - 2.0) < 0.05
+    assert reports == []
+    link.send_idle(2.0)
+    assert not link.driver.armed
+    wait_for(lambda: all(m == 0 for m in emu.puck_modes()) and emu.mode == 1, 2.0,
+             "the pucks and the safety module to idle")  # SETs have no reply
+
+
+def test_can_link_returns_the_last_state_on_a_timeout_and_reports(sil_pair):
+    emu, link, clock, reports = sil_pair
+    clock.t = 0.5
+    first = link.read()
+    assert first is not None
+    emu.silence(3)  # puck 3 stops answering
+    clock.t = 0.6
+    again = link.read()
+    assert again is first  # stale: the controller's stale-state check takes over
+    assert link.errors == 1 and reports and reports[-1][1] is False
+    assert "3" in reports[-1][0]
+    emu.silence(3, False)
+    clock.t = 0.7
+    assert link.read()[0] == 0.7
+
+
+def test_can_link_reports_a_safety_stop_as_fatal(sil_pair):
+    emu, link, clock, reports = sil_pair
+    assert link.read() is not None
+    emu.shift_idle()  # the operator: the safety module idles, positions still come
+    for k in range(60):  # the driver polls the safety module every 50 cycles
+        clock.t = 0.01 * k
+        assert link.read() is not None
+        if reports:
+            break
+    assert reports and reports[-1][1] is True and "safety" in reports[-1][0].lower()
+    assert not link.driver.armed
+    link.send(Command(t=1.0, tau=np.ones(4), mode=Mode.TRACK, reason=""))  # ignored: disarmed
+
+
+def test_can_link_before_the_first_state_is_none_and_idles_without_shutdown(sil_pair):
+    emu, link, _, _ = sil_pair
+    emu.silence(1)
+    assert link.read() is None  # FIRST_STATE_TIMEOUT of the control process applies
+    link.send_idle(0.0)
+    assert link.driver.armed  # not shut down before the first state
+
+
+# --- live -------------------------------------------------------------------------------------
+def _channel() -> str:
+    return f"can.channel=juggle-sil-test-{os.getpid()}-{next(_names)}"
+
+
+def test_sil_kill_9_of_control_leaves_the_emulator_heartbeat_to_idle_the_arm(tmp_path):
+    proc = start_live(tmp_path, _channel(), duration=None, config="config/sil.yaml")
+    out = tmp_path / "stdout.txt"
+
+    def running_for_2s():
+        for line in out.read_text().splitlines():
+            if line.startswith("t=") and float(line[2:].split("s")[0]) >= 2.0:
+                return True
+        return proc.poll() is not None
+    wait_for(running_for_2s, 300, "the run to be 2 s in")
+    os.kill(_pid(tmp_path, "control"), signal.SIGKILL)
+    run = _faulted(wait_live(proc, tmp_path), "control", "died (killed by SIGKILL)")
+    assert "robot_watchdog" in [n["kind"] for n in run.notes()]
