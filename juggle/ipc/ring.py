@@ -13,38 +13,15 @@ returned torn. Cells are reused oldest first, so the lost records are the oldest
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from juggle.ipc.end import ChannelEnd
 from juggle.ipc.layout import HEADER_BYTES, ChannelError
 from juggle.ipc.segment import Segment
 
-_VIEWS = ("_hdr", "_stamps", "_cells")  # the views of the segment, deleted by close()
 
-
-class _End:
-    """What both ends of a ring share: a segment whose views :meth:`close` deletes; using a
-    closed end raises :class:`ChannelError` (not AttributeError, nor a touch of freed memory)."""
-
-    segment: Segment
-
-    if not TYPE_CHECKING:  # hidden from mypy, which would give every unknown attribute its type
-        def __getattr__(self, name):
-            # reached only for a missing attribute: a view after close(), or a real typo
-            if name in _VIEWS:
-                raise ChannelError(f"channel {self.segment.label}: closed")
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-
-    @property
-    def name(self) -> str:
-        return self.segment.label
-
-    def close(self) -> None:
-        """Drop the views and detach (idempotent)."""
-        for view in _VIEWS:
-            vars(self).pop(view, None)
-        self.segment.close()
+class _End(ChannelEnd):
+    _views = ("_hdr", "_stamps", "_cells")  # the views of the segment, deleted by close()
 
 
 def _cells_offset(capacity: int) -> int:

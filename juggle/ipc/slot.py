@@ -9,15 +9,14 @@ overlapped the copy, and it tries again. The writer never waits for anyone.
 from __future__ import annotations
 
 from struct import pack_into
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from juggle.ipc.end import ChannelEnd
 from juggle.ipc.layout import HEADER_BYTES, ChannelError
 from juggle.ipc.segment import Segment
 
 READ_TRIES = 200  # overlapped copies before a read falls back to the previous one
-_VIEWS = ("_buf", "_hdr", "_stamp")  # the views of the segment, dropped by close()
 _HEAD = "<Qd"  # a record's seq and t (packed into the writer's private staging bytes)
 
 
@@ -26,7 +25,7 @@ def slot_bytes(dtype: np.dtype) -> int:
     return HEADER_BYTES + dtype.itemsize
 
 
-class Slot:
+class Slot(ChannelEnd):
     """The latest record of one writer. ``writer=True`` for the one process that writes.
 
     The stamp is read and written through a memoryview cast to ``Q`` (native uint64): one
@@ -35,6 +34,8 @@ class Slot:
     0; tests/ipc/test_channels.py checks for that). The record's bytes move as one memoryview
     slice copy, cheaper than numpy's structured copy (a publish right after the writer's sleep
     costs about 9 us instead of 20); a torn copy of them is what the stamps catch."""
+
+    _views = ("_buf", "_hdr", "_stamp")  # the views of the segment, dropped by close()
 
     def __init__(self, segment: Segment, dtype: np.dtype, writer: bool) -> None:
         self.segment = segment
@@ -51,17 +52,6 @@ class Slot:
         self.busy = 0  # reads that fell back to the previous copy (writer preempted mid-write)
         self._last: np.void | None = None
         self._last_seq = 0
-
-    if not TYPE_CHECKING:  # hidden from mypy, which would give every unknown attribute its type
-        def __getattr__(self, name):
-            # reached only for a missing attribute: a view after close(), or a real typo
-            if name in _VIEWS:
-                raise ChannelError(f"channel {self.segment.label}: closed")
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-
-    @property
-    def name(self) -> str:
-        return self.segment.label
 
     @property
     def seq(self) -> int:
@@ -126,10 +116,3 @@ class Slot:
             return None
         rec, seq = self._read()
         return rec if seq > after else None
-
-    def close(self) -> None:
-        """Drop the views and detach (idempotent); using this end afterwards raises
-        :class:`ChannelError`."""
-        for view in _VIEWS:
-            vars(self).pop(view, None)
-        self.segment.close()

@@ -25,6 +25,9 @@ import time
 import can
 import numpy as np
 
+from benchmarks._affinity import cpus as _cpus
+from benchmarks._affinity import fifo as _fifo
+from benchmarks._affinity import pin as _pin
 from juggle.hardware.canbus import create_bus
 from juggle.hardware.canbus.shmbus import POLL_INTERVAL
 from juggle.hardware.canbus.shmbus import SPIN as BUS_SPIN
@@ -59,34 +62,6 @@ DESCRIPTION = {
     "fifo": "both processes' SCHED_FIFO priority (0: normal scheduler)",
     "pinned": "1 if the two processes ran pinned to two different CPUs",
 }
-
-
-def _pin(cpu: int | None) -> bool:
-    if cpu is None:
-        return False
-    try:
-        os.sched_setaffinity(0, {cpu})
-    except (OSError, AttributeError, ValueError):
-        return False
-    return True
-
-
-def _cpus() -> tuple[int | None, int | None]:
-    try:
-        cpus = sorted(os.sched_getaffinity(0))
-    except AttributeError:
-        return None, None
-    return (cpus[0], cpus[1]) if len(cpus) >= 2 else (None, None)
-
-
-def _fifo(priority: int) -> int:
-    if priority <= 0:
-        return 0
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError):
-        return 0
-    return priority
 
 
 def _count(v: int) -> bytes:

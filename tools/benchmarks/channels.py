@@ -22,6 +22,9 @@ import time
 
 import numpy as np
 
+from benchmarks._affinity import cpus as _cpus
+from benchmarks._affinity import fifo as _fifo
+from benchmarks._affinity import pin as _pin
 from juggle.ipc import record_dtype
 from juggle.ipc.channels import (
     ChannelSpec,
@@ -60,34 +63,6 @@ DESCRIPTION = {
     "pinned": "1 if the writer and the reader ran pinned to two different CPUs",
     "writer_fifo": "the writer's SCHED_FIFO priority (0: normal scheduler)",
 }
-
-
-def _pin(cpu: int | None) -> bool:
-    if cpu is None:
-        return False
-    try:
-        os.sched_setaffinity(0, {cpu})
-    except (OSError, AttributeError, ValueError):
-        return False
-    return True
-
-
-def _cpus() -> tuple[int | None, int | None]:
-    try:
-        cpus = sorted(os.sched_getaffinity(0))
-    except AttributeError:
-        return None, None
-    return (cpus[0], cpus[1]) if len(cpus) >= 2 else (None, None)
-
-
-def _fifo(priority: int) -> int:
-    if priority <= 0:
-        return 0
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError):
-        return 0
-    return priority
 
 
 def _slot_writer(spec, prefix, cpu, seconds, conn) -> None:
