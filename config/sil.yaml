@@ -23,7 +23,7 @@ mocap:
 sim:
   seed: 0
 runtime:
-  mocap_source: sim
+  mocap_source: natnet               # the simulated cameras serve NatNet on 127.0.0.1
   robot: can                         # software in the loop: the control process drives the
                                      # sim process's WAM emulator over the CAN bus
 can:

@@ -10,6 +10,8 @@ The fault injection ``runtime.inject: mocap_nan`` turns every marker to NaN from
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from juggle.runtime.clock import LoopClock
@@ -18,9 +20,13 @@ from juggle.runtime.node import Node
 from juggle.sim.mocap import SimMocap
 
 POLL = 0.001  # [s] how often the simulated cameras look at the sim's newest state
+NATNET_POLL = 0.002  # [s] the longest wait for a datagram (then the heartbeat)
 
 
 def run(node: Node) -> None:
+    if node.cfg.runtime.mocap_source == "natnet":
+        _run_natnet(node)
+        return
     cfg, rt = node.cfg, node.cfg.runtime
     mocap = SimMocap(cfg, np.random.default_rng([cfg.sim.seed, 0x6D6F636170]))
     truth = node.reader("truth")
@@ -50,3 +56,42 @@ def run(node: Node) -> None:
             frames.publish(node.clock.now())
         node.set(frames=mocap.frames, delivered=frames.seq, truth_stale=stale)
         node.beat()
+
+
+def _run_natnet(node: Node) -> None:
+    """Source ``natnet``: frames from a NatNet server (Motive, or the sim process's cameras),
+    through the capture-to-world transform, stamped with their exposure time."""
+    from juggle.hardware.natnet.client import ClientConfig, NatNetClient
+    from juggle.hardware.natnet.errors import ConnectTimeoutError
+    from juggle.hardware.natnet.protocol import Version
+    from juggle.hardware.natnet.receiver import MarkerSource
+    from juggle.sim.natnet_cameras import capture_transform
+
+    cfg, rt, n = node.cfg, node.cfg.runtime, node.cfg.natnet
+    transform = capture_transform(cfg)
+    frames = node.writer("frames")
+    client_cfg = ClientConfig(n.server, n.local, n.command_port, n.data_port, n.multicast,
+                              n.group, Version.parse(n.version), MarkerSource(n.source))
+    if not node.ready(rt.start_timeout):
+        return
+    with NatNetClient(client_cfg, clock=node.clock.now) as client:
+        try:
+            client.connect(n.connect_timeout)
+        except ConnectTimeoutError as exc:
+            node.fault(f"NatNet: {exc}"[:150])
+            while node.running:  # keep beating: the supervisor stops the run
+                node.beat()
+                time.sleep(0.01)
+            return
+        poison = rt.inject == "mocap_nan"
+        while node.running:
+            for f in client.poll(NATNET_POLL):
+                markers = f.in_world(transform)
+                if poison and node.clock.now() >= rt.inject_at:
+                    markers = np.full((max(1, len(markers)), 3), np.nan)
+                encode_frame(frames.staging, f.t_exposure, markers)
+                frames.publish(node.clock.now())
+            c = client.counts
+            node.set(frames=c.frames, delivered=frames.seq,
+                     bad_packets=c.truncated + c.malformed + c.foreign)
+            node.beat()

@@ -66,6 +66,12 @@ def run(node: Node) -> None:
     j["t_state"], j["q"], j["qd"] = 0.0, q, qd  # the encoders before the start
     joints.publish(0.0)
     emu = _emulator(node, world) if rt.robot == "can" else None
+    cameras = None
+    if rt.mocap_source == "natnet":
+        from juggle.sim.natnet_cameras import NatNetCameras
+
+        cameras = NatNetCameras(node.cfg, np.random.default_rng([node.cfg.sim.seed, 0x6E6E]),
+                                node.clock.now)
     if emu is None:
         started = node.ready(rt.start_timeout)
     else:
@@ -79,10 +85,14 @@ def run(node: Node) -> None:
             setup.join(2.0)
     try:
         if started:
-            _loop(node, world, commands, plans, joints, truth, decided, emu)
+            if cameras is not None:
+                cameras.emitter.clock = node.clock.now  # the run clock, now that it runs
+            _loop(node, world, commands, plans, joints, truth, decided, emu, cameras)
     finally:
         if emu is not None:
             emu.bus.shutdown()
+        if cameras is not None:
+            cameras.close()
 
 
 def _emulator(node: Node, world: World):
@@ -118,7 +128,8 @@ def _serve(emu) -> None:
         pass
 
 
-def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu) -> None:
+def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu,
+          cameras) -> None:
     rt = node.cfg.runtime
     zero = np.zeros(4)
     idle_since = 0.0
@@ -154,8 +165,12 @@ def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu
             tr["t_sim"], tr["n"] = world.time, len(pos)
             tr["pos"][0][:len(pos)] = pos
             truth.publish(node.clock.now())
+            if cameras is not None:
+                cameras.step(world.time, world.visible_positions)
         if emu is not None:
             _serve(emu)
+        if cameras is not None:
+            cameras.flush(world.time)
         plan_seq = _mark_planned(world, plans, plan_seq)
         node.set(sim_time=world.time, lag_ms=(node.clock.now() - world.time) * 1e3,
                  steps=steps, throws=world.partner.throws, decided=decided["n"],

@@ -26,6 +26,7 @@ from juggle.viz.gl import ensure_gl_backend  # noqa: E402
 def build_parser() -> argparse.ArgumentParser:
     from juggle.cli import (
         config_cmd,
+        mocap_cmd,
         model_cmd,
         plan_cmd,
         replay_cmd,
@@ -50,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep_cmd.register(sub)
     run_cmd.register(sub)
     wam_cmd.register(sub)
+    mocap_cmd.register(sub)
     replay_cmd.register(sub)
     return parser
 

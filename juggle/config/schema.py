@@ -515,12 +515,64 @@ class CanConfig:
 
 
 @dataclass(frozen=True)
+class NatNetConfig:
+    """OptiTrack Motive's NatNet stream (the mocap process's `natnet` source; in simulation the
+    sim process serves it on 127.0.0.1)."""
+
+    server: str = setting("127.0.0.1", "Motive's IPv4 address (the NatNet server).")
+    local: str = setting(
+        "127.0.0.1", "This machine's address on Motive's network (the interface the sockets "
+        "bind to and the multicast group is joined on).",
+    )
+    command_port: int = setting(
+        1510, "Motive's command port (NatNet default 1510; 0 lets the simulated cameras take "
+        "any free port, for tests that connect to them directly).", ge=0, le=65535,
+    )
+    data_port: int = setting(
+        1511, "The port frames arrive on (NatNet default 1511; 0: any free port, unicast "
+        "only).", ge=0, le=65535,
+    )
+    multicast: bool = setting(False, "Join the multicast group (Motive's Transmission Type "
+                              "multicast), else unicast.")
+    group: str = setting("239.255.42.99", "NatNet's multicast group (Motive's default).")
+    version: str = setting(
+        "3.0", "NatNet version to decode with until the server's SERVERINFO says its own "
+        "(the lab's captures are 3.0).",
+    )
+    source: str = setting(
+        "unlabeled", "Which markers are the balls: unlabeled (the labeled list's loose "
+        "markers, model 0: where Motive puts them), labeled (all labeled markers), other (the "
+        "legacy other-markers list).", choices=("unlabeled", "labeled", "other"),
+    )
+    up_axis: str = setting("y", "Motive's up axis (y: Motive's default; z).",
+                           choices=("y", "z"))
+    yaw_deg: float = setting(0.0, "Capture-to-world yaw about the world's up axis [deg].")
+    offset: tuple[float, ...] = setting(
+        (0.0, 0.0, 0.0), "Capture-to-world offset [m], after the axes and the yaw.", length=3
+    )
+    connect_timeout: float = setting(
+        30.0, "The mocap process waits this long for Motive's SERVERINFO [s].", gt=0
+    )
+
+    def validate(self, prefix: str) -> None:
+        from juggle.errors import JuggleError
+        from juggle.hardware.natnet.protocol import Version
+
+        try:
+            Version.parse(self.version)
+        except JuggleError as exc:
+            raise ConfigError(f"{_join(prefix, 'version')} = {self.version!r}: {exc}") from None
+
+
+@dataclass(frozen=True)
 class RuntimeConfig:
     """The live system of `juggle run`: processes, watchdogs and safe stop."""
 
     mocap_source: str = setting(
         "sim", "Where the mocap process gets frames: sim (the simulated cameras of the sim "
-        "process).", choices=("sim",),
+        "process, through a slot), natnet (a NatNet stream: Motive in the lab; in simulation "
+        "the sim process serves the simulated cameras as NatNet on 127.0.0.1).",
+        choices=("sim", "natnet"),
     )
     robot: str = setting(
         "sim", "The robot backend of the control process: sim (the simulated WAM of the sim "
@@ -624,5 +676,6 @@ class Config:
     sim: SimConfig = section(SimConfig, "The simulation.")
     sweep: SweepConfig = section(SweepConfig, "The ablation sweep of `juggle sweep`.")
     logging: LoggingConfig = section(LoggingConfig, "Run logs.")
+    natnet: NatNetConfig = section(NatNetConfig, "OptiTrack NatNet.")
     runtime: RuntimeConfig = section(RuntimeConfig, "The live system (`juggle run`).")
     can: CanConfig = section(CanConfig, "The WAM over CAN (`runtime.robot: can`).")

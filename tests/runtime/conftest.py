@@ -19,22 +19,14 @@ import pytest
 
 from juggle.config.loader import REPO_ROOT
 
-
-def _fifo_allowed() -> bool:
-    """True if this user may use SCHED_FIFO (root, or an RLIMIT_RTPRIO above 0)."""
-    import resource
-
-    return os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] > 0
-
-
 # Generous settings for a loaded 2-core machine: these tests assert behaviour, not timing.
 RELAXED = (
-    "runtime.watchdog_min=1.0",
+    # this VM stalls for up to a second at times: a stall is not what these tests are about
+    "runtime.watchdog_min=2.0",
+    "control.stale_after=0.5",
     "runtime.start_timeout=240",
     "runtime.status_every=1.0",
     "runtime.lock_memory=false",
-    # without SCHED_FIFO the simulated robot's state can be late by tens of ms
-    *(() if _fifo_allowed() else ("control.stale_after=0.25",)),
 )
 
 

@@ -30,7 +30,7 @@ _names = itertools.count()
 
 
 def test_sil_config_selects_the_can_backend():
-    assert SIL.runtime.robot == "can" and SIL.runtime.mocap_source == "sim"
+    assert SIL.runtime.robot == "can" and SIL.runtime.mocap_source == "natnet"
     assert SIL.can.bus_settings() == {"interface": "juggle_shm", "channel": "juggle-sil",
                                       "bitrate": 1_000_000, "node": 0}
     assert SIL.can.bus_settings(SIL.can.emulator_node)["node"] == 1
