@@ -1,4 +1,5 @@
-"""The real NatNet 3.0 captures in ../shared/fixtures/natnet (Motive 2.1, 120 Hz; BSD-3)."""
+"""The real NatNet 3.0 captures (Motive 2.1, 120 Hz), kept in tests/fixtures/natnet with their
+BSD-3 licence (a copy of the project's shared fixtures, so that CI runs these tests)."""
 
 from pathlib import Path
 
@@ -7,13 +8,13 @@ import pytest
 from juggle.config.loader import REPO_ROOT
 from juggle.hardware.natnet.pcap import read_udp
 
-FIXTURES = REPO_ROOT.parent / "shared" / "fixtures" / "natnet"
+FIXTURES = REPO_ROOT / "tests" / "fixtures" / "natnet"
 
 
 def fixture_path(name: str) -> Path:
     p = FIXTURES / name
-    if not p.is_file():
-        pytest.skip(f"NatNet fixture {p} is missing (shared/ beside the repository)")
+    if not p.is_file():  # a missing capture is a broken checkout, not a reason to skip
+        raise FileNotFoundError(f"NatNet fixture {p} is missing")
     return p
 
 
