@@ -61,17 +61,14 @@ def run(node: Node) -> None:
 def _run_natnet(node: Node) -> None:
     """Source ``natnet``: frames from a NatNet server (Motive, or the sim process's cameras),
     through the capture-to-world transform, stamped with their exposure time."""
-    from juggle.hardware.natnet.client import ClientConfig, NatNetClient
+    from juggle.hardware.natnet.client import NatNetClient
     from juggle.hardware.natnet.errors import ConnectTimeoutError
-    from juggle.hardware.natnet.protocol import Version
-    from juggle.hardware.natnet.receiver import MarkerSource
-    from juggle.sim.natnet_cameras import capture_transform
+    from juggle.hardware.natnet.settings import capture_transform, client_config
 
     cfg, rt, n = node.cfg, node.cfg.runtime, node.cfg.natnet
     transform = capture_transform(cfg)
     frames = node.writer("frames")
-    client_cfg = ClientConfig(n.server, n.local, n.command_port, n.data_port, n.multicast,
-                              n.group, Version.parse(n.version), MarkerSource(n.source))
+    client_cfg = client_config(cfg)
     if not node.ready(rt.start_timeout):
         return
     with NatNetClient(client_cfg, clock=node.clock.now) as client:

@@ -31,11 +31,9 @@ def register(sub: Any) -> None:
 
 
 def listen(args: argparse.Namespace) -> int:
-    from juggle.hardware.natnet.client import ClientConfig, NatNetClient
-    from juggle.hardware.natnet.protocol import Version
-    from juggle.hardware.natnet.receiver import MarkerSource
+    from juggle.hardware.natnet.client import NatNetClient
+    from juggle.hardware.natnet.settings import capture_transform, client_config
     from juggle.io.takes import write_take_npz
-    from juggle.sim.natnet_cameras import capture_transform
 
     if not args.seconds > 0 or args.every < 1:
         raise ConfigError(f"--seconds {args.seconds:g} must be > 0 and --every {args.every} "
@@ -43,8 +41,7 @@ def listen(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     n = cfg.natnet
     transform = capture_transform(cfg)
-    client_cfg = ClientConfig(n.server, n.local, n.command_port, n.data_port, n.multicast,
-                              n.group, Version.parse(n.version), MarkerSource(n.source))
+    client_cfg = client_config(cfg)
     times, markers = [], []
     with NatNetClient(client_cfg) as client:
         info = client.connect(n.connect_timeout)

@@ -17,15 +17,8 @@ import numpy as np
 from juggle.config.schema import Config
 from juggle.hardware.natnet.emitter import NatNetEmitter
 from juggle.hardware.natnet.protocol import Version
-from juggle.io.takes import world_transform
+from juggle.hardware.natnet.settings import capture_transform
 from juggle.sim.mocap import SimMocap
-
-
-def capture_transform(cfg: Config) -> np.ndarray:
-    """(4, 4) capture-to-world transform of the ``natnet`` section."""
-    n = cfg.natnet
-    x, y, z = n.offset
-    return world_transform(n.up_axis, n.yaw_deg, (x, y, z))
 
 
 class NatNetCameras:

@@ -7,7 +7,8 @@ import numpy as np
 from juggle.config import load_config
 from juggle.hardware.natnet.client import ClientConfig, NatNetClient
 from juggle.hardware.natnet.protocol import Version
-from juggle.sim.natnet_cameras import NatNetCameras, capture_transform
+from juggle.hardware.natnet.settings import capture_transform
+from juggle.sim.natnet_cameras import NatNetCameras
 
 SETTINGS = ("mocap.noise_std=[0,0,0]", "mocap.dropout=0", "mocap.latency=0",
             "natnet.command_port=0", "natnet.yaw_deg=30", "natnet.offset=[0.2,-0.1,0.05]")

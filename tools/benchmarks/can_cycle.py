@@ -31,6 +31,7 @@ from benchmarks._affinity import pin as _pin
 from juggle.hardware.canbus import create_bus
 from juggle.hardware.canbus.shmbus import POLL_INTERVAL
 from juggle.hardware.canbus.shmbus import SPIN as BUS_SPIN
+from juggle.runtime.clock import LoopClock, RunClock
 
 SECONDS = float(os.environ.get("JUGGLE_BENCH_CAN_SECONDS", "10"))
 POLL = float(os.environ.get("JUGGLE_BENCH_CAN_POLL", str(POLL_INTERVAL * 1e6))) * 1e-6  # [s]
@@ -102,26 +103,15 @@ def _host(channel: str, cpu: int | None, seconds: float, conn) -> None:
     fifo = _fifo(FIFO)
     ticks = int(seconds / PERIOD)
     cycle, total, late = np.full(ticks, np.nan), np.full(ticks, np.nan), np.zeros(ticks)
-    timeouts = bad = skipped = 0
+    timeouts = bad = 0
     request = can.Message(arbitration_id=GET_P, is_extended_id=False, data=[48])
     torque = can.Message(arbitration_id=TORQUES, is_extended_id=False, data=[0xAA, *[0] * 7])
     perf = time.perf_counter
     with can.Bus(interface="juggle_shm", channel=channel, node=0, poll_interval=POLL,
                  spin=RECV_SPIN) as bus:
-        deadline = perf() + PERIOD
+        clock = LoopClock(RunClock(0.0), PERIOD, SPIN)  # the live loops' schedule
         for k in range(ticks):
-            now = perf()
-            if now > deadline:  # missed (a stall): skip to the next tick, never burst
-                missed = int((now - deadline) // PERIOD) + 1
-                skipped += missed
-                deadline += missed * PERIOD
-            rest = deadline - now - SPIN
-            if rest > 0:
-                time.sleep(rest)
-            while (now := perf()) < deadline:
-                pass
-            late[k] = now - deadline
-            deadline += PERIOD
+            late[k] = clock.wait()
             t0 = perf()
             bus.send(request)
             want = _count(k + 1)
@@ -140,6 +130,7 @@ def _host(channel: str, cpu: int | None, seconds: float, conn) -> None:
                 while bus.recv(timeout=REPLY_TIMEOUT) is not None:
                     pass
         overruns = bus.overruns
+        skipped = clock.overruns
     skip = int(WARMUP / PERIOD)
     conn.send((pinned, fifo, cycle[skip:], total[skip:], late[skip:], timeouts, bad, skipped,
                overruns))

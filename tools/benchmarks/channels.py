@@ -34,6 +34,7 @@ from juggle.ipc.channels import (
     open_writer,
     unlink_all,
 )
+from juggle.runtime.clock import LoopClock, RunClock
 
 SECONDS = float(os.environ.get("JUGGLE_BENCH_CHANNEL_SECONDS", "10"))
 FIFO = int(os.environ.get("JUGGLE_BENCH_CHANNEL_FIFO", "0"))  # writer's priority (0: none)
@@ -72,26 +73,14 @@ def _slot_writer(spec, prefix, cpu, seconds, conn) -> None:
     st = slot.staging
     ticks = int(seconds / PERIOD)
     late = np.empty(ticks)
-    deadline = time.monotonic() + PERIOD
-    skipped = 0
+    clock = LoopClock(RunClock(0.0), PERIOD, SPIN)  # the live loops' schedule: skips, no burst
     for k in range(ticks):
-        now = time.monotonic()
-        if now > deadline:  # missed (a stall): skip to the next tick, never burst
-            missed = int((now - deadline) // PERIOD) + 1
-            skipped += missed
-            deadline += missed * PERIOD
-        rest = deadline - now - SPIN
-        if rest > 0:
-            time.sleep(rest)
-        while (now := time.monotonic()) < deadline:
-            pass
+        late[k] = clock.wait()
         st["q"] = k
         st["last"] = k == ticks - 1
         slot.publish(time.monotonic())
-        late[k] = now - deadline
-        deadline += PERIOD
     slot.close()
-    conn.send((pinned, fifo, late, skipped))
+    conn.send((pinned, fifo, late, clock.overruns))
 
 
 def _slot_reader(spec, prefix, cpu, seconds, ready, conn) -> None:
