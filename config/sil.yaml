@@ -16,7 +16,8 @@ control:
   stale_after: 0.05                  # juggle run: the simulated WAM is a process on a machine
                                      # without a real-time kernel, and the scripted partner's
                                      # aim (an ODE solve per throw) stalls its physics for
-                                     # 10-30 ms; the real WAM keeps 0.006
+                                     # 5-15 ms; the real WAM keeps 0.006
+  spin: 0.0                          # sleep only: on 2 cores the planner needs that CPU
 mocap:
   rate_hz: 100.0                     # the paper's simulation; the lab's OptiTrack runs at 125 Hz
   noise_std: [0.002, 0.002, 0.004]
@@ -32,6 +33,8 @@ can:
   bitrate: 1000000
   node: 0
   emulator_node: 1
-  velocity_limit: 5.0                # [m/s] throws and catches move the funnel at 3-4 m/s
+  velocity_limit: 6.0                # [m/s] safety module velocity fault: juggling moves the
+                                     # end point at up to 4.6-5.1 m/s (Barrett's samples: 1.5)
   torque_limit: 8000
   heartbeat_timeout: 0.2
+  recv_spin: 0.0                     # the reply waits for the sim process's loop anyway

@@ -40,9 +40,12 @@ def run(node: Node) -> None:
     log = node.writer("control")
     silence = PlannerSilence(rt.planner_silence, rt.planner_timeout)
     errors, plan_lat = Window(int(60 * cfg.control.rate_hz)), Window(200)
-    if not node.ready(rt.start_timeout):
+    if not node.ready(rt.start_timeout, getattr(link, "keep_alive", None)):
+        if isinstance(link, CanRobotLink):  # no run: the WAM's pucks and safety module idle
+            link.send_idle(node.clock.now())
+            link.close()
         return
-    clock = LoopClock(node.clock, 1.0 / cfg.control.rate_hz)
+    clock = LoopClock(node.clock, 1.0 / cfg.control.rate_hz, spin=cfg.control.spin)
     traj, plan_seq, bad_plans, ordered = None, 0, 0, False
     while node.running:
         err = clock.wait()

@@ -13,11 +13,12 @@ With ``runtime.robot: can`` (software in the loop) the arm is driven by a
 :class:`~juggle.hardware.wam.WamEmulator` on node ``can.emulator_node`` of the CAN bus
 instead of the ``command`` slot: its pucks' torques go to the world's actuators
 (:class:`~juggle.sim.wam_arm.WorldArm`), its frames are served after every physics step and
-every loop iteration (non-blocking), and its safety module's clock is the simulated time.
-Before the run a thread serves the driver's setup and presses the operator's Shift-activate
-once the driver has connected. The emulator's heartbeat fault (no position requests for
-``can.heartbeat_timeout``) idles the arm: that is the robot's watchdog then, reported as
-``idle_watchdog``.
+every loop iteration (non-blocking), and its safety module's clock is the run clock (the
+host's requests come in real time; after a stall of this process the world's time races to
+catch up). Before the run a thread serves the driver's setup and presses the operator's
+Shift-activate once the driver has connected. The emulator's heartbeat fault (no position
+requests for ``can.heartbeat_timeout``) idles the arm: that is the robot's watchdog then,
+reported as ``idle_watchdog``.
 """
 
 from __future__ import annotations
@@ -102,8 +103,9 @@ def _emulator(node: Node, world: World):
 
     c = node.cfg.can
     bus = open_bus(c.bus_settings(c.emulator_node))
-    return WamEmulator(bus, WorldArm(world, lambda: node.clock.now()), EmulatorConfig(
-        zeroed=True, heartbeat_timeout=c.heartbeat_timeout))
+    now = lambda: node.clock.now()  # noqa: E731 (node.clock becomes the run clock at start)
+    return WamEmulator(bus, WorldArm(world, now), EmulatorConfig(
+        zeroed=True, heartbeat_timeout=c.heartbeat_timeout), clock=now)
 
 
 def _connected(emu) -> bool:
@@ -112,19 +114,25 @@ def _connected(emu) -> bool:
 
 
 def _serve_setup(emu, done: threading.Event) -> None:
-    """Before the run: serve the driver's setup; Shift-activate once it has connected."""
+    """Before the run: serve the driver's setup; Shift-activate once it has connected. The
+    safety module's checks run meanwhile (the arm does not move: the world is not stepped
+    yet), so its heartbeat holds the driver to the lab's startup: positions requested from
+    the activation on."""
     pressed = False
     while not done.is_set():
         emu.serve(0.002)
+        emu.advance(0.0)
         if not pressed and _connected(emu):
             pressed = emu.shift_activate()
 
 
 def _serve(emu) -> None:
-    """Answer the pending frames, unless the world lags the run clock by more than the arm's
-    extrapolation (a stall): then the positions would be from the past, and the next ones from
-    the present, a false speed; the driver times out and holds its last state instead."""
-    while emu.arm.lag() <= emu.arm.max_lead and emu.serve(0.0):
+    """Handle the pending frames and send their replies, unless the world lags the run clock
+    by more than the arm's extrapolation (a stall of this process): then the positions would
+    be from the past, and the next ones from the present, a false speed; the replies are
+    dropped (the driver times out and holds its last state), while the torques and the
+    heartbeat (the requests the host sent in time) still count."""
+    while emu.serve(0.0, reply=emu.arm.lag() <= emu.arm.max_lead):
         pass
 
 
@@ -152,10 +160,10 @@ def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu
             world.physics_step()
             steps += 1
             if emu is not None:
-                emu.advance(dt)  # the safety module's checks on the simulated clock
+                _serve(emu)  # the frames that came, then the safety module's checks
+                emu.advance(dt)
                 if not idle_since and "heartbeat" in emu.safety.faults_seen:
                     idle_since = world.time  # no position requests: the arm idles
-                _serve(emu)
             q, qd = world.joint_state()
             j = joints.staging
             j["t_state"], j["q"], j["qd"] = world.time, q, qd

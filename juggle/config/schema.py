@@ -267,6 +267,12 @@ class ControlConfig:
         0.006, "A measured joint state older than this is stale: the controller stops safely "
         "[s] (3 periods at 500 Hz).", gt=0,
     )
+    spin: float = setting(
+        0.0003, "juggle run: the control loop sleeps until this long before each tick, then "
+        "busy-waits [s] (a period error of a few us instead of about 0.1 ms); 0 sleeps only, "
+        "which leaves that share of the CPU to the process beside it (the planner, on a "
+        "2-core machine).", ge=0, le=0.002,
+    )
     velocity_margin: float = setting(
         1.2, "A measured joint speed above this multiple of robot.limits.qd_max stops the arm "
         "safely.", ge=1,
@@ -465,7 +471,7 @@ class CanConfig:
     interface: str = setting(
         "juggle_shm", "python-can interface of the bus: juggle_shm (the shared-memory bus "
         "between the control and sim processes, software in the loop; `juggle run` creates "
-        "it), or the lab's adapter (socketcan, pcan, kvaser, ...).",
+        "it), or the lab's adapter (socketcan, pcan, kvaser, ...; with runtime.world lab).",
     )
     channel: str = setting(
         "juggle-sil", "python-can channel: the shared-memory bus's name, or the adapter's "
@@ -480,10 +486,10 @@ class CanConfig:
         1, "juggle_shm: the bus node of the sim process's WAM emulator.", ge=0
     )
     velocity_limit: float = setting(
-        5.0, "Safety module velocity fault (VL2) set at startup [m/s] at the elbow and end "
-        "point (the warning VL1 is 0.9 of it). Barrett's samples use 1.5 m/s, but a juggling "
-        "throw and catch move the funnel at 3-4 m/s: 5 m/s leaves margin above the task and "
-        "still faults a runaway arm.", gt=0,
+        6.0, "Safety module velocity fault (VL2) set at startup [m/s] at the elbow and end "
+        "point (the warning VL1 is 0.9 of it). Barrett's samples use 1.5 m/s, but juggling "
+        "moves the end point at up to 4.6 m/s (p99 4.4 m/s in a 25 s live run) and a late "
+        "replan at 5.1 m/s: 6 m/s leaves that margin and still faults a runaway arm.", gt=0,
     )
     torque_limit: int = setting(
         8000, "Safety module torque fault (TL2) set at startup [puck counts per motor] (the "
@@ -494,10 +500,17 @@ class CanConfig:
         "Shift-activate on the pendant [s] (the sim process presses it in software in the "
         "loop).", gt=0,
     )
+    recv_spin: float = setting(
+        0.0003, "juggle_shm: a waiting receive of the control process polls without sleeping "
+        "this long, then sleeps 50 us between polls [s] (the bus's default; 0 sleeps from the "
+        "start: software in the loop on 2 cores, where the reply waits for the sim process "
+        "anyway).", ge=0, le=0.01,
+    )
     heartbeat_timeout: float = setting(
         0.2, "The WAM emulator's safety module idles the arm (heartbeat fault) when no "
-        "position request came for this long [s] of simulated time: the robot's own watchdog "
-        "when the control process dies (the real one is in Barrett's firmware).", gt=0,
+        "position request came for this long [s] of run time after the Shift-activate: the "
+        "robot's own watchdog when the control process dies (the real one is in Barrett's "
+        "firmware).", gt=0,
     )
 
     def validate(self, prefix: str) -> None:
@@ -511,6 +524,7 @@ class CanConfig:
                      "bitrate": self.bitrate}
         if self.interface == "juggle_shm":
             out["node"] = self.node if node is None else node
+            out["spin"] = self.recv_spin
         return out
 
 
@@ -568,6 +582,15 @@ class NatNetConfig:
 class RuntimeConfig:
     """The live system of `juggle run`: processes, watchdogs and safe stop."""
 
+    world: str = setting(
+        "sim", "What the robot and the cameras are: sim (the sim process runs the MuJoCo "
+        "world: the balls, the scripted partner and the simulated WAM or, with robot can, its "
+        "WAM emulator on the juggle_shm bus; with mocap_source natnet its simulated cameras "
+        "serve NatNet on 127.0.0.1) or lab (no sim process: the real WAM on the CAN adapter "
+        "of the can section and Motive's NatNet stream of the natnet section; needs robot can "
+        "and mocap_source natnet; there is no ground truth).",
+        choices=("sim", "lab"),
+    )
     mocap_source: str = setting(
         "sim", "Where the mocap process gets frames: sim (the simulated cameras of the sim "
         "process, through a slot), natnet (a NatNet stream: Motive in the lab; in simulation "
@@ -577,10 +600,12 @@ class RuntimeConfig:
     robot: str = setting(
         "sim", "The robot backend of the control process: sim (the simulated WAM of the sim "
         "process, over shared-memory slots) or can (the WAM over CAN, see the can section: "
-        "software in the loop with the sim process's WAM emulator, or the lab's WAM).",
+        "software in the loop with the sim process's WAM emulator, or the lab's WAM with "
+        "world lab).",
         choices=("sim", "can"),
     )
-    sim_cpu: int = setting(0, "CPU of the sim process (-1: any).", ge=-1)
+    sim_cpu: int = setting(0, "CPU of the sim process (-1: any; world lab has none).",
+                           ge=-1)
     mocap_cpu: int = setting(0, "CPU of the mocap process (-1: any).", ge=-1)
     tracking_cpu: int = setting(0, "CPU of the tracking process (-1: any).", ge=-1)
     planning_cpu: int = setting(1, "CPU of the planning process (-1: any).", ge=-1)
@@ -639,9 +664,11 @@ class RuntimeConfig:
         "would jump onto it); the current plan stays [s].", ge=0,
     )
     plan_latency_max: float = setting(
-        0.35, "Live plans start after the measured solve time (p75 of the last 20 successful "
+        0.55, "Live plans start after the measured solve time (p75 of the last 20 successful "
         "solves, times 1.3, kept apart for new catches and for warm replans; at least "
-        "planner.latency), at most this long after the prediction [s].", gt=0,
+        "planner.latency), at most this long after the prediction [s]. Only a slow machine "
+        "reaches it: on the 2-core VM cold solves take 0.4-0.6 s, and 0.35 withdrew most new "
+        "catches as late (33 % of the throws returned in a 25 s run, 60 % with 0.55).", gt=0,
     )
     ring_seconds: float = setting(
         8.0, "Each ring channel holds this long of its stream [s] (a logger stalled for less "
@@ -657,6 +684,18 @@ class RuntimeConfig:
         choices=("", "mocap_nan", "planner_error"),
     )
     inject_at: float = setting(2.0, "Run time of the injected fault [s].", ge=0)
+
+    def validate(self, prefix: str) -> None:
+        if self.world != "lab":
+            return
+        world = f"{_join(prefix, 'world')} = 'lab'"
+        if self.robot != "can":
+            raise ConfigError(f"{_join(prefix, 'robot')} = {self.robot!r}: {world} needs "
+                              f"can (the lab's WAM over CAN; no sim process simulates it)")
+        if self.mocap_source != "natnet":
+            raise ConfigError(f"{_join(prefix, 'mocap_source')} = {self.mocap_source!r}: "
+                              f"{world} needs natnet (Motive's stream; no sim process "
+                              f"simulates the cameras)")
 
 
 @dataclass(frozen=True)
@@ -679,3 +718,14 @@ class Config:
     natnet: NatNetConfig = section(NatNetConfig, "OptiTrack NatNet.")
     runtime: RuntimeConfig = section(RuntimeConfig, "The live system (`juggle run`).")
     can: CanConfig = section(CanConfig, "The WAM over CAN (`runtime.robot: can`).")
+
+    def validate(self, prefix: str) -> None:
+        """Checks across sections (each section has checked itself)."""
+        rt, c = self.runtime, self.can
+        if rt.world == "sim" and rt.robot == "can" and c.interface != "juggle_shm":
+            raise ConfigError(
+                f"{_join(prefix, 'can.interface')} = {c.interface!r}: with "
+                f"{_join(prefix, 'runtime.world')} = 'sim' and {_join(prefix, 'runtime.robot')} "
+                f"= 'can' the WAM is the sim process's emulator, which answers only on "
+                f"juggle_shm; for the lab's adapter set runtime.world: lab"
+            )

@@ -3,7 +3,9 @@
 The supervisor takes a :class:`Snapshot` (plain values read from the status slots, the balls
 slot and the throws ring) a few times a second; :func:`render` turns it into a rich table and
 :func:`status_line` into the one line of ``--headless``. Both are pure functions of the
-snapshot, tested with a capture console.
+snapshot, tested with a capture console. They show the processes that run (the supervisor's
+status readers); in the lab (``runtime.world: lab``, no sim process) there is no ground truth,
+so instead of the decided throws they show the balls the tracker follows.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ class Snapshot:
     watchdog: str
     extra: dict[str, Any] = field(default_factory=dict)
     catches: int = 0  # decided throws the robot caught (whatever became of its throw)
+    truth: bool = True  # the sim process's ground truth exists (False in the lab)
 
     def process(self, name: str) -> ProcessView | None:
         for p in self.processes:
@@ -74,7 +77,7 @@ class SnapshotTaker:
             self.outcomes.append(untext(rec["outcome"]) == SUCCESS)
             self.catches += bool(rec["caught"])
         procs = []
-        for name in PROCESSES:
+        for name in (n for n in PROCESSES if n in sup.status):  # the processes that run
             rec = sup.status[name].read()
             if rec is None:
                 procs.append(ProcessView(name, "starting", 0, math.nan, {}, ""))
@@ -101,7 +104,8 @@ class SnapshotTaker:
             if kind != "start":
                 watchdog = f"{kind}: {proc}: {msg}"
         return Snapshot(now, sup.duration, tuple(procs), tuple(balls), selected,
-                        tuple(self.outcomes), watchdog, catches=self.catches)
+                        tuple(self.outcomes), watchdog, catches=self.catches,
+                        truth="sim" in sup.status)
 
 
 def streaks(outcomes: tuple[bool, ...]) -> tuple[int, int]:
@@ -117,16 +121,25 @@ def _f(x: float, fmt: str = ".1f") -> str:
     return "-" if not math.isfinite(x) else format(x, fmt)
 
 
-def status_line(s: Snapshot) -> str:
-    """One line: time, throws, successes, streaks, planner and control figures, faults."""
+def _trial(s: Snapshot) -> str:
+    """The ground truth's throws, caught, returned and streaks; in the lab (no ground truth)
+    the tracked balls and the selected one."""
+    if not s.truth:
+        sel = "-" if s.selected is None else str(s.selected)
+        return f"lab: balls tracked {len(s.balls)} selected {sel}"
     n = len(s.outcomes)
     ok = sum(s.outcomes)
     cur, best = streaks(s.outcomes)
     rate = f"{100 * ok / n:.0f}%" if n else "-"
+    return f"throws {n} caught {s.catches} returned {ok} ({rate}) streak {cur}/{best}"
+
+
+def status_line(s: Snapshot) -> str:
+    """One line: time, throws, successes, streaks (the lab: tracked balls), planner and
+    control figures, faults."""
     stage = s.stat("control", "stage")
     stage_name = STAGES[int(stage)] if math.isfinite(stage) and 0 <= stage < 4 else "-"
-    return (f"t={s.t:6.1f}s throws {n} caught {s.catches} returned {ok} ({rate}) "
-            f"streak {cur}/{best} | "
+    return (f"t={s.t:6.1f}s {_trial(s)} | "
             f"plan p50 {_f(s.stat('planning', 'solve_ms_p50'))} ms "
             f"p99 {_f(s.stat('planning', 'solve_ms_p99'))} ms | "
             f"control p99 err {_f(s.stat('control', 'period_err_us_p99'), '.0f')} us "
@@ -138,11 +151,15 @@ def render(s: Snapshot) -> Group:
     """The dashboard: balls and trial, planner and control, processes and channels."""
     n, ok = len(s.outcomes), sum(s.outcomes)
     cur, best = streaks(s.outcomes)
+    if s.truth:
+        trial = (f"   throws {n}   caught {s.catches}   returned {ok}"
+                 + (f" ({100 * ok / n:.0f} %)" if n else "")
+                 + f"   streak {cur} (best {best})")
+    else:
+        trial = f"   lab (no ground truth)   balls tracked {len(s.balls)}"
     head = Text(f"juggle run   t = {s.t:.1f} s"
                 + (f" / {s.duration:g} s" if s.duration else "")
-                + f"   throws {n}   caught {s.catches}   returned {ok}"
-                + (f" ({100 * ok / n:.0f} %)" if n else "")
-                + f"   streak {cur} (best {best})", style="bold")
+                + trial, style="bold")
     balls = Table(title="balls", expand=False)
     balls.add_column("track")
     balls.add_column("phase")

@@ -16,6 +16,7 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -140,9 +141,10 @@ class Node:
         rec = self.supervisor.read()
         return "" if rec is None else bytes(rec["reason"]).decode("utf-8", "replace")
 
-    def ready(self, timeout: float) -> bool:
+    def ready(self, timeout: float, waiting: Callable[[], None] | None = None) -> bool:
         """Report ready and wait for the supervisor's start (the run's epoch); False if it
-        ordered a shutdown or did not start within ``timeout`` [s]."""
+        ordered a shutdown or did not start within ``timeout`` [s]. ``waiting`` runs every
+        5 ms meanwhile (the control process keeps the WAM's heartbeat: position requests)."""
         self.state = READY
         self.message = json.dumps(self.realtime)  # the supervisor puts it in processes.json
         deadline = time.monotonic() + timeout
@@ -157,6 +159,8 @@ class Node:
                 self.message = ""
                 self.beat()
                 return True
+            if waiting is not None:
+                waiting()
             time.sleep(0.005)
         self.message = f"no start from the supervisor within {timeout:g} s"
         return False

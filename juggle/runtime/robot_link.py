@@ -55,7 +55,10 @@ class CanRobotLink:
     At construction: open the bus, connect (enumerate, wake, tables), set the safety module's
     velocity and torque limits, wait up to ``can.activate_timeout`` for the operator's
     Shift-activate, then arm the torques (``start``). The arm must be zeroed already (the
-    emulator powers up zeroed; the lab's WAM keeps its ZERO flag while powered).
+    emulator powers up zeroed; the lab's WAM keeps its ZERO flag while powered). From the
+    connection on the positions are requested every ``ACTIVATE_POLL`` while waiting (and,
+    through :meth:`keep_alive`, until the run starts): the safety module's heartbeat faults
+    an active WAM whose positions are not requested.
 
     :meth:`read` never raises for the bus: a :class:`ReplyTimeoutError` or
     :class:`CanBusError` of the cycle (or the safety module dropping out,
@@ -87,6 +90,7 @@ class CanRobotLink:
 
         self.report = report or (lambda message, fatal: None)
         self.errors = 0
+        self.missed_before_run = 0
         self.last_error = ""
         self.bus = bus if bus is not None else open_bus(can_cfg.bus_settings())
         self._owns_bus = bus is None
@@ -105,16 +109,30 @@ class CanRobotLink:
                     time.sleep(10 * ACTIVATE_POLL)
             self.driver.set_velocity_limit(can_cfg.velocity_limit)
             self.driver.set_torque_limit(can_cfg.torque_limit)
-            while self.driver.safety_mode() != SafetyMode.ACTIVE:
+            while True:
+                self.keep_alive()
+                if self.driver.safety_mode() == SafetyMode.ACTIVE:
+                    break
                 if time.monotonic() > deadline:
                     raise NotActiveError(
                         f"the safety module was not activated within can.activate_timeout = "
                         f"{can_cfg.activate_timeout:g} s: Shift-activate on the pendant")
                 time.sleep(ACTIVATE_POLL)
             self.driver.start()
+            self.keep_alive()
         except BaseException:
             self.close()
             raise
+
+    def keep_alive(self) -> None:
+        """Request the positions once (the safety module's heartbeat) before the run; a missed
+        reply is only counted (:attr:`missed_before_run`)."""
+        from juggle.hardware.wam import CanBusError, ReplyTimeoutError
+
+        try:
+            self.driver.read_state()
+        except (ReplyTimeoutError, CanBusError):
+            self.missed_before_run += 1
 
     def read(self) -> tuple[float, np.ndarray, np.ndarray] | None:
         """(t_state [s], q (4,) [rad], qd (4,) [rad/s]): this cycle's state, or after a failed
@@ -124,12 +142,24 @@ class CanRobotLink:
         try:
             st = self.driver.read_state()
         except SafetyStopError as exc:
-            self._error(f"WAM safety stop: {exc}", True)
+            self._error(f"WAM safety stop: {exc}{self._latched()}", True)
         except (ReplyTimeoutError, CanBusError) as exc:
             self._error(f"CAN: {exc}", False)
         else:
             self._last = (st.t, st.q, st.qd)
         return self._last
+
+    def _latched(self) -> str:
+        """The safety module's latched faults (its PEN field), as '; fault: ...' or ''."""
+        from juggle.hardware.wam import WamError, ids
+        from juggle.hardware.wam.properties import Prop
+        from juggle.hardware.wam.safety import decode_pen
+
+        try:
+            pen = decode_pen(self.driver.get_property(ids.SAFETY_MODULE, Prop.PEN))
+        except WamError:
+            return ""
+        return f"; fault: {', '.join(pen.faults)}" if pen.faults else ""
 
     def _error(self, message: str, fatal: bool) -> None:
         self.errors += 1

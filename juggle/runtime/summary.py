@@ -25,31 +25,48 @@ def _pct(values: np.ndarray, q: float, scale: float = 1.0) -> float | None:
     return _num(float(np.percentile(v, q)) * scale, 3) if v.size else None
 
 
+TRUTH_CHANNELS = ("throws", "truth", "status.sim")  # written by the sim process only
+
+
 def summarize(run: RunLog, cfg: Config) -> dict[str, Any]:
     """Robot results (ground truth), the tracker's trial metrics, planner, controller and
-    channel figures of one run."""
+    channel figures of one run.
+
+    ``world`` is ``runtime.world``. In the lab (``lab``) there is no ground truth: the keys
+    that come from the sim process (``robot``, and the channels of :data:`TRUTH_CHANNELS`
+    under ``channels``) are absent, not zero; ``tracked`` (what the tracker saw) is the
+    run's result then."""
     ch = run.channels
-    throws = ch.get("throws", np.zeros(0))
+    lab = cfg.runtime.world == "lab"
+    tracked = trial_metrics(run.phase_events()).as_dict()
+    tracked.pop("cycles", None)
+    out: dict[str, Any] = {"duration": _num(_last_time(run), 3),
+                           "world": cfg.runtime.world}
+    if not lab:
+        out["robot"] = _robot(ch.get("throws", np.zeros(0)))
+    channels = _channels(run)
+    if lab:
+        channels = {k: v for k, v in channels.items() if k not in TRUTH_CHANNELS}
+    return out | {
+        "tracked": tracked,
+        "planner": _planner(ch.get("decisions")),
+        "control": _control(ch.get("control"), cfg) | _status(ch.get("status.control")),
+        "channels": channels,
+        "notes": run.notes(),
+    }
+
+
+def _robot(throws: np.ndarray) -> dict[str, Any]:
+    """The robot's results from the ground truth of the decided throws (sim process)."""
     outcomes = [untext(o) for o in throws["outcome"]] if len(throws) else []
     ok = [o == SUCCESS for o in outcomes]
-    robot = {
+    return {
         "throws": len(outcomes), "catches": int(throws["caught"].sum()) if len(throws) else 0,
         "successes": int(sum(ok)),
         "success_rate": _num(sum(ok) / len(ok)) if ok else None,
         "max_streak": max(streaks(ok), default=0),
         "expected_streak": _num(expected_streak(ok)) if ok else None,
         "failures": dict(Counter(o for o in outcomes if o != SUCCESS)),
-    }
-    tracked = trial_metrics(run.phase_events()).as_dict()
-    tracked.pop("cycles", None)
-    return {
-        "duration": _num(_last_time(run), 3),
-        "robot": robot,
-        "tracked": tracked,
-        "planner": _planner(ch.get("decisions")),
-        "control": _control(ch.get("control"), cfg) | _status(ch.get("status.control")),
-        "channels": _channels(run),
-        "notes": run.notes(),
     }
 
 

@@ -4,17 +4,21 @@ and stops the run safely.
 Life of a run:
 
 1. create the run directory (``<logging.dir>/<YYYYmmdd-HHMMSS>/``) and every channel;
-2. start the processes (multiprocessing, spawn) and write ``processes.json`` at once;
+2. start the processes (multiprocessing, spawn; :func:`process_names`: the sim process only
+   with ``runtime.world: sim``, none in the lab) and write ``processes.json`` at once (the
+   processes that run, no others);
 3. wait until all are ready, then publish the start (the run clock's epoch);
 4. watch, at 50 Hz: process sentinels (a dead process), heartbeats (a stalled one:
    :class:`~juggle.runtime.policies.Heartbeats`), faults the processes report, SIGINT/SIGTERM
    and ``--duration``; refresh the dashboard;
 5. on any of these: order the safe stop (the control process damps with gravity compensation
    until the arm is still, holds, then idles) and wait for idle; if the control process
-   itself is dead, the simulated WAM's own watchdog idles the arm;
+   itself is dead, the simulated WAM's own watchdog idles the arm (in the lab the WAM's
+   safety module does: a note says so, nothing reports it);
 6. shut the processes down in order (a stalled or unresponsive one is killed), let the logger
-   drain, write ``summary.json``, unlink the channels (and the shared-memory CAN bus of
-   software in the loop, ``runtime.robot: can``, which it creates with the channels).
+   drain, write ``summary.json``, unlink the channels (and the shared-memory CAN bus,
+   ``runtime.robot: can`` on ``can.interface: juggle_shm``, which it creates with the
+   channels: software in the loop, or a test that plays the lab on it).
 
 Exit status: 0 for a requested stop (signal or duration), 1 for a fault, with one line naming
 the process and the reason.
@@ -46,7 +50,6 @@ from juggle.runtime.records import (
     FAULT,
     FLUSH,
     LOGGED,
-    PROCESSES,
     READY,
     RUN,
     SAMPLED,
@@ -60,6 +63,7 @@ from juggle.runtime.records import (
 )
 
 POLL = 0.02  # [s] the supervisor's watch period
+START_ORDER = ("logger", "sim", "control", "mocap", "tracking", "planning")
 SHUTDOWN_ORDER = ("mocap", "tracking", "planning", "control", "sim")  # the logger last
 IDLE_STAGE = 3  # index of "idle" in the control process's stage statistic
 
@@ -75,13 +79,32 @@ class Outcome:
     run_dir: Path
 
 
+def process_names(cfg: Config) -> tuple[str, ...]:
+    """The processes of a run, in their start order: all of :data:`START_ORDER` in the
+    simulated world; in the lab (``runtime.world: lab``) no sim process (the real WAM and
+    Motive are the robot and the cameras)."""
+    return tuple(n for n in START_ORDER if n != "sim" or cfg.runtime.world == "sim")
+
+
 def periods(cfg: Config) -> dict[str, float]:
-    """Each process's nominal cycle [s] (the unit of ``runtime.watchdog_periods``)."""
-    return {"sim": cfg.sim.timestep, "control": 1.0 / cfg.control.rate_hz,
-            "mocap": 1.0 / cfg.mocap.rate_hz, "tracking": 1.0 / cfg.mocap.rate_hz,
-            # planning beats per poll and per SQP iteration, but one iteration (an OSQP
-            # solve) has taken over 1 s on this VM: its period counts as 50 ms
-            "planning": 0.05, "logger": 0.02}
+    """Each process's nominal cycle [s] (the unit of ``runtime.watchdog_periods``), for the
+    processes of :func:`process_names`."""
+    every = {"sim": cfg.sim.timestep, "control": 1.0 / cfg.control.rate_hz,
+             "mocap": 1.0 / cfg.mocap.rate_hz, "tracking": 1.0 / cfg.mocap.rate_hz,
+             # planning beats per poll and per SQP iteration, but one iteration (an OSQP
+             # solve) has taken over 1 s on this VM: its period counts as 50 ms
+             "planning": 0.05, "logger": 0.02}
+    return {n: every[n] for n in process_names(cfg)}
+
+
+def _result_tail(summary: dict[str, Any], world: str) -> str:
+    """The end of the final line: the ground truth's returned throws (simulated world), or
+    the tracker's catches (the lab, which has no ground truth)."""
+    if world == "sim":
+        r = summary.get("robot", {})
+        return f"; {r.get('successes', 0)}/{r.get('throws', 0)} throws returned"
+    t = summary.get("tracked", {})
+    return f"; {t.get('robot_catches', 0)}/{t.get('throws_to_robot', 0)} catches tracked"
 
 
 def new_run_dir(base: str | Path) -> Path:
@@ -109,6 +132,7 @@ class Supervisor:
                  out: TextIO | None = None) -> None:
         self.cfg = cfg
         self.rt = cfg.runtime
+        self.names = process_names(cfg)  # the processes of this run
         self.duration = duration
         self.view = view
         self.out = out or sys.stderr
@@ -153,8 +177,9 @@ class Supervisor:
         return outcome
 
     def _create_bus(self) -> Any:
-        """The shared-memory CAN bus of software in the loop (``runtime.robot: can`` on
-        ``can.interface: juggle_shm``), or None. A bus left by a crashed run is removed."""
+        """The shared-memory CAN bus (``runtime.robot: can`` on ``can.interface:
+        juggle_shm``): software in the loop, or in ``runtime.world: lab`` a test that plays
+        the lab's WAM on it; else None. A bus left by a crashed run is removed."""
         c = self.cfg.can
         if self.rt.robot != "can" or c.interface != "juggle_shm":
             return None
@@ -169,7 +194,8 @@ class Supervisor:
         spec = {s.name: s for s in self.specs}
         self.sup = open_writer(spec["supervisor"], self.prefix)
         self.notes = open_writer(spec["notes"], self.prefix)
-        self.status = {p: open_reader(spec[f"status.{p}"], self.prefix) for p in PROCESSES}
+        # only the processes that run: the dashboard shows what is in here
+        self.status = {p: open_reader(spec[f"status.{p}"], self.prefix) for p in self.names}
         self.balls = open_reader(spec["balls"], self.prefix)
         self.throws = open_reader(spec["throws"], self.prefix)
         self._ends = [self.sup, self.notes, self.balls, self.throws, *self.status.values()]
@@ -183,14 +209,15 @@ class Supervisor:
         ctx = RunContext(
             self.cfg, self.specs, self.prefix, str(self.run_dir),
             cpus={p: (None if getattr(rt, f"{p}_cpu") < 0 else getattr(rt, f"{p}_cpu"))
-                  for p in PROCESSES},
-            priorities={"control": rt.control_priority or None,
-                        "sim": rt.sim_priority or None},
+                  for p in self.names},
+            priorities={p: v for p, v in (("control", rt.control_priority or None),
+                                          ("sim", rt.sim_priority or None))
+                        if p in self.names},
             lock_memory=rt.lock_memory,
         )
         self._command(0, "")
         spawn = mp.get_context("spawn")
-        for name in ("logger", "sim", "control", "mocap", "tracking", "planning"):
+        for name in self.names:
             p = spawn.Process(target=entry, args=(ctx, name), name=f"juggle-{name}")
             p.start()
             self.procs[name] = p
@@ -210,9 +237,7 @@ class Supervisor:
         summary = self._summarize(reason, process)
         code = 1 if fault else 0
         message = f"fault: {process}: {reason}" if fault else f"stopped: {reason}"
-        result = summary.get("robot", {})
-        tail = (f"; {result.get('successes', 0)}/{result.get('throws', 0)} throws returned"
-                if self.started else "")
+        tail = _result_tail(summary, self.rt.world) if self.started else ""
         return Outcome(code, f"{message}{tail}; log: {self.run_dir}", process, self.run_dir)
 
     # -- start -------------------------------------------------------------------------------
@@ -302,7 +327,7 @@ class Supervisor:
         self._command(STOP_ARM, reason)
         if not self.started:
             return
-        control, sim = self.procs["control"], self.procs["sim"]
+        control, sim = self.procs["control"], self.procs.get("sim")
         deadline = time.monotonic() + self.rt.stop_timeout
         if control.exitcode is None and "control" not in self._killed:
             while time.monotonic() < deadline and control.exitcode is None:
@@ -313,6 +338,12 @@ class Supervisor:
             self._note("safe_stop_timeout", "control",
                        f"the arm did not reach idle within runtime.stop_timeout = "
                        f"{self.rt.stop_timeout:g} s")
+            return
+        if sim is None:  # the lab: nobody here can see the arm once control is gone
+            self._note("wam_watchdog", "supervisor",
+                       "the control process is gone: the WAM's own safety module idles the "
+                       "arm (heartbeat fault: no position requests); not observed from here, "
+                       "see the pendant")
             return
         while time.monotonic() < deadline and sim.exitcode is None:
             if self.stat("sim", "idle_watchdog") > 0:
@@ -329,7 +360,8 @@ class Supervisor:
         for name in self._killed:
             self.procs[name].kill()
         for name in SHUTDOWN_ORDER:
-            self._join(self.procs.get(name))
+            if name in self.procs:
+                self._join(self.procs[name])
         self._command(FLUSH, "flush")
         self._join(self.procs.get("logger"))
 

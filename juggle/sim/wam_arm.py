@@ -10,7 +10,10 @@ checks after each physics step.
 With a ``clock`` (the run clock, whose time the world's catches up with in steps of
 ``sim.timestep``), :meth:`WorldArm.joint_state` extrapolates the joints to the clock's present
 by up to ``max_lead`` [s]: a real encoder is read at the request, not up to a physics step
-before it, and the driver's finite-difference velocity would show that jitter as speed.
+before it, and the driver's finite-difference velocity would show that jitter as speed. The
+default 5 ms covers a physics step plus the sim loop's sleep and a late wake-up on a loaded
+machine (with 2 ms a tenth of the position requests went unanswered); the linear
+extrapolation is off by 1/2 qdd lead^2, under 1 mrad at the throws' 50 rad/s^2.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from juggle.sim.world import World
 class WorldArm:
     """The arm of ``world`` behind the emulated pucks."""
 
-    def __init__(self, world: World, clock=None, max_lead: float = 0.002) -> None:
+    def __init__(self, world: World, clock=None, max_lead: float = 0.005) -> None:
         self.world = world
         self.clock = clock
         self.max_lead = max_lead

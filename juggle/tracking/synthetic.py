@@ -19,12 +19,12 @@ from juggle.tracking.ballistics import GRAVITY, G
 from juggle.tracking.phases import Phase
 
 
-def integrate_flight(p0: np.ndarray, v0: np.ndarray, k: float, taus: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def integrate_flight(p0: np.ndarray, v0: np.ndarray, k: float, taus: np.ndarray,
+                     rtol: float = 1e-11) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities (N, 3) at times ``taus`` (N,) >= 0 [s] after (p0, v0).
 
-    ``dv/dt = g - k |v| v``, integrated by scipy's adaptive Runge-Kutta (DOP853) to a relative
-    tolerance of 1e-11; k = 0 is exact ballistics.
+    ``dv/dt = g - k |v| v``, integrated by scipy's adaptive Runge-Kutta (DOP853) to the
+    relative tolerance ``rtol`` (absolute: a tenth of it); k = 0 is exact ballistics.
     """
     from scipy.integrate import solve_ivp
 
@@ -39,18 +39,28 @@ def integrate_flight(p0: np.ndarray, v0: np.ndarray, k: float, taus: np.ndarray
 
     order = np.argsort(taus)
     sol = solve_ivp(rhs, (0.0, float(taus[order[-1]])), np.concatenate([p0, v0]),
-                    method="DOP853", t_eval=taus[order], rtol=1e-11, atol=1e-12)
+                    method="DOP853", t_eval=taus[order], rtol=rtol, atol=0.1 * rtol)
     pos, vel = np.empty((taus.size, 3)), np.empty((taus.size, 3))
     pos[order], vel[order] = sol.y[:3].T, sol.y[3:].T
     return pos, vel
 
 
+AIM_TOLERANCE = 1e-6  # [m] the shooting stops once the miss is below this
+AIM_RTOL = 1e-8  # the aim's integrations: 6e-9 m off the 1e-11 solution at a third of its cost
+
+
 def aim(p0: np.ndarray, target: np.ndarray, flight_time: float, k: float = 0.0) -> np.ndarray:
-    """Launch velocity [m/s] that carries a ball from ``p0`` to ``target`` in ``flight_time``."""
+    """Launch velocity [m/s] that carries a ball from ``p0`` to ``target`` in ``flight_time``
+    (with drag ``k``: shooting until the miss is below :data:`AIM_TOLERANCE`; the scripted
+    partner aims in the sim process's real-time loop, where the 1e-11 integrations of six
+    rounds stalled the simulated WAM for 15-45 ms)."""
     v = (target - p0 - 0.5 * GRAVITY * flight_time**2) / flight_time
     for _ in range(6 if k > 0.0 else 0):  # shooting; the miss shrinks ~k T per round
-        end, _ = integrate_flight(p0, v, k, np.array([flight_time]))
-        v = v + (target - end[0]) / flight_time
+        end, _ = integrate_flight(p0, v, k, np.array([flight_time]), AIM_RTOL)
+        miss = target - end[0]
+        v = v + miss / flight_time
+        if np.abs(miss).max() < AIM_TOLERANCE:  # after this correction: ~k T of it
+            break
     return v
 
 

@@ -32,7 +32,7 @@ _names = itertools.count()
 def test_sil_config_selects_the_can_backend():
     assert SIL.runtime.robot == "can" and SIL.runtime.mocap_source == "natnet"
     assert SIL.can.bus_settings() == {"interface": "juggle_shm", "channel": "juggle-sil",
-                                      "bitrate": 1_000_000, "node": 0}
+                                      "bitrate": 1_000_000, "node": 0, "spin": 0.0}
     assert SIL.can.bus_settings(SIL.can.emulator_node)["node"] == 1
     assert SIL.can.velocity_limit > 1.5
 
@@ -65,15 +65,13 @@ class _Clock:
         return self.t
 
 
-@pytest.fixture
-def sil_pair():
-    """An emulator (zeroed, serving in a thread, active once the driver connected) and a
-    CanRobotLink on one virtual bus."""
+def _pair(heartbeat_timeout: float, realtime_step: float | None):
     channel = f"sil-{os.getpid()}-{next(_names)}"
     emu_bus = can.Bus(interface="virtual", channel=channel)
     host_bus = can.Bus(interface="virtual", channel=channel)
-    emu = WamEmulator(emu_bus, config=EmulatorConfig(zeroed=True, heartbeat_timeout=10.0))
-    emu.start()
+    emu = WamEmulator(emu_bus, config=EmulatorConfig(zeroed=True,
+                                                     heartbeat_timeout=heartbeat_timeout))
+    emu.start(realtime_step)
     pressed = {"n": 0}
     stop = threading.Event()
 
@@ -89,12 +87,40 @@ def sil_pair():
     clock = _Clock()
     cfg = SIL.can
     link = CanRobotLink(cfg, clock, lambda m, f: reports.append((m, f)), bus=host_bus)
-    yield emu, link, clock, reports
-    stop.set()
-    th.join(1.0)
-    emu.stop()
-    emu_bus.shutdown()
-    host_bus.shutdown()
+
+    def close():
+        stop.set()
+        th.join(1.0)
+        emu.stop()
+        emu_bus.shutdown()
+        host_bus.shutdown()
+
+    return emu, link, clock, reports, close
+
+
+@pytest.fixture
+def sil_pair():
+    """An emulator (zeroed, serving in a thread, active once the driver connected) and a
+    CanRobotLink on one virtual bus; the emulator's clock stands still (no heartbeat)."""
+    *pair, close = _pair(10.0, None)
+    yield pair
+    close()
+
+
+def test_can_link_keeps_the_heartbeat_from_activation_to_the_run():
+    """The lab's startup: the safety module's heartbeat runs from the Shift-activate on (here
+    on the wall clock, 0.3 s); the link requests positions while it waits for the operator,
+    and keep_alive() (the control process, until the run starts) holds the WAM active."""
+    emu, link, _clock, _reports, close = _pair(0.3, 0.002)
+    try:
+        for _ in range(100):  # 1 s: the supervisor waits for the other processes
+            link.keep_alive()
+            threading.Event().wait(0.01)
+        assert emu.safety.mode.name == "ACTIVE" and not emu.safety.faults_seen
+        threading.Event().wait(1.0)  # a control process that stopped requesting positions
+        assert emu.safety.mode.name == "IDLE" and "heartbeat" in emu.safety.faults_seen
+    finally:
+        close()
 
 
 def test_can_link_sets_limits_starts_and_reads(sil_pair):
@@ -145,6 +171,20 @@ def test_can_link_reports_a_safety_stop_as_fatal(sil_pair):
     assert reports and reports[-1][1] is True and "safety" in reports[-1][0].lower()
     assert not link.driver.armed
     link.send(Command(t=1.0, tau=np.ones(4), mode=Mode.TRACK, reason=""))  # ignored: disarmed
+
+
+def test_can_link_names_the_latched_fault_of_a_safety_stop(sil_pair):
+    emu, link, clock, reports = sil_pair
+    assert link.read() is not None
+    with emu._lock:  # the velocity check of the next advance, as the module would see it
+        emu.safety.fault("velocity")
+    for k in range(60):
+        clock.t = 0.01 * k
+        link.read()
+        if reports:
+            break
+    assert reports and reports[-1][1] is True
+    assert reports[-1][0].endswith("; fault: velocity"), reports[-1][0]
 
 
 def test_can_link_before_the_first_state_is_none_and_idles_without_shutdown(sil_pair):

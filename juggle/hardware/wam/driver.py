@@ -67,6 +67,9 @@ class DriverConfig:
     wake_spacing: float = 0.01  # libbarrett Puck::TURN_OFF_TIME, between two pucks' SET STAT
     safety_poll_every: int = 50  # cycles between GET MODE polls of the safety module (10 Hz)
     error_frames_fatal: bool = True
+    # [rad/s] first-order low-pass of the finite-difference joint velocity (libbarrett
+    # config/wam4.conf joint_velocity_filter: low_pass, omega_p 180); 0: the raw difference
+    velocity_cutoff: float = 180.0
 
     def __post_init__(self) -> None:
         times = (self.reply_timeout, self.position_timeout, self.enumerate_window)
@@ -74,6 +77,8 @@ class DriverConfig:
             raise ValueError(f"driver timeouts are positive and waits >= 0: {self}")
         if self.safety_poll_every < 1:
             raise ValueError(f"safety_poll_every is >= 1 cycle, got {self.safety_poll_every}")
+        if self.velocity_cutoff < 0:
+            raise ValueError(f"velocity_cutoff is >= 0 rad/s, got {self.velocity_cutoff}")
 
 
 @dataclass(frozen=True)
@@ -83,7 +88,8 @@ class WamState:
     Attributes:
         t: the driver clock when the position request went out [s]; q: joint angles (4,)
         [rad]; qd: joint velocities (4,) [rad/s], the finite difference to the previous
-        cycle (zero at the first); counts: the pucks' positions (4,) [counts].
+        cycle through the low-pass :attr:`DriverConfig.velocity_cutoff` (zero at the first);
+        counts: the pucks' positions (4,) [counts].
     """
 
     t: float
@@ -125,7 +131,7 @@ class WamDriver:
         self.armed = False
         self.safety_mode_seen: SafetyMode | None = None  # the last MODE the cycle's poll read
         self._slots: tuple[int, ...] = (0, 1, 2, 3)  # packed-torque slot of pucks 1-4 (PIDX - 1)
-        self._last: tuple[float, np.ndarray] | None = None
+        self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # t, q, qd
         self._dropped: SafetyMode | None = None
 
     # --- setup -------------------------------------------------------------------------------
@@ -254,14 +260,28 @@ class WamDriver:
             raise
         counts = np.array([pr.decode_position_reply(got[n]).counts for n in ids.WAM_PUCKS])
         q = tr.counts_to_joint(counts)
-        qd = np.zeros(4) if self._last is None or t <= self._last[0] else \
-            (q - self._last[1]) / (t - self._last[0])
-        self._last = (t, q)
+        qd = self._velocity(t, q)
         self.stats.cycles += 1
         if self.armed and self._dropped is not None:
             self.armed = False
             raise SafetyStopError(self._dropped)
         return WamState(t, q, qd, counts)
+
+    def _velocity(self, t: float, q: np.ndarray) -> np.ndarray:
+        """The filtered finite difference: ``qd += (1 - exp(-w dt)) (dq/dt - qd)``, the exact
+        step of ``w / (s + w)`` for the measured ``dt`` (a missed cycle's longer gap too)."""
+        last = self._last
+        if last is None:
+            qd = np.zeros(4)
+        elif t <= last[0]:
+            qd = last[2]
+        else:
+            dt = t - last[0]
+            raw = (q - last[1]) / dt
+            w = self.cfg.velocity_cutoff
+            qd = raw if w <= 0 else last[2] + (1.0 - np.exp(-w * dt)) * (raw - last[2])
+        self._last = (t, q, qd)
+        return qd
 
     def send_torques(self, tau: np.ndarray) -> np.ndarray:
         """Send joint torques ``tau`` (4,) [N m] packed to the lower-WAM group; returns the

@@ -15,6 +15,7 @@ clears ZERO (the pucks lose power, and with it their positions).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -27,7 +28,7 @@ from juggle.hardware.wam.safety import (
     SafetyMode,
     encode_pen,
 )
-from juggle.model import dh, wam4
+from juggle.model import wam4
 
 ModeHook = Callable[[SafetyMode, SafetyMode], None]
 
@@ -151,18 +152,46 @@ class SafetyLogic:
         return encode_pen(self.pendant())
 
 
+# The DH chain of juggle.model.dh in scalar arithmetic: the emulator checks the speed every
+# physics step (500-2000 Hz), where numpy's (4, 4) products cost 80 us a call and this 15 us.
+_LINKS = tuple((math.cos(link.alpha), math.sin(link.alpha), link.a, link.d)
+               for link in wam4.DH_TABLE)
+_MOUNT_R = tuple(tuple(float(v) for v in row) for row in wam4.MOUNT_ROTATION)
+_MOUNT_P = tuple(float(v) for v in wam4.SHOULDER_POSITION)
+
+
 def watched_points(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Elbow (DH frame 3's origin, on the J4 axis) and end point (the tool plate, libbarrett
-    wam4.conf toolplate d 0.36 m) [m]: the points whose speed VL1/VL2 limit."""
-    frames = dh.link_frames(q)
-    return frames[3][:3, 3], (frames[4] @ np.array([0.0, 0.0, wam4.TOOLPLATE_D, 1.0]))[:3]
+    wam4.conf toolplate d 0.36 m) [m], each (3,): the points whose speed VL1/VL2 limit.
+    The same chain as :func:`juggle.model.dh.link_frames` (tested against it)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _MOUNT_R
+    px, py, pz = _MOUNT_P
+    elbow = (0.0, 0.0, 0.0)
+    for i, ((ca, sa, a, d), theta) in enumerate(zip(_LINKS, q, strict=True)):
+        ct, st = math.cos(theta), math.sin(theta)
+        # frame <- frame @ [[ct, -st ca, st sa, a ct], [st, ct ca, -ct sa, a st], [0, sa, ca, d]]
+        tx, ty = a * ct, a * st
+        px, py, pz = (px + r00 * tx + r01 * ty + r02 * d, py + r10 * tx + r11 * ty + r12 * d,
+                      pz + r20 * tx + r21 * ty + r22 * d)
+        c1, c2 = ct * ca, st * ca
+        s1, s2 = st * sa, ct * sa
+        r00, r01, r02 = r00 * ct + r01 * st, -r00 * c2 + r01 * c1 + r02 * sa, \
+            r00 * s1 - r01 * s2 + r02 * ca
+        r10, r11, r12 = r10 * ct + r11 * st, -r10 * c2 + r11 * c1 + r12 * sa, \
+            r10 * s1 - r11 * s2 + r12 * ca
+        r20, r21, r22 = r20 * ct + r21 * st, -r20 * c2 + r21 * c1 + r22 * sa, \
+            r20 * s1 - r21 * s2 + r22 * ca
+        if i == 2:
+            elbow = (px, py, pz)
+    d = wam4.TOOLPLATE_D
+    return np.array(elbow), np.array((px + r02 * d, py + r12 * d, pz + r22 * d))
 
 
 def watched_speed(q: np.ndarray, qd: np.ndarray, h: float = 1e-5) -> float:
     """The larger of elbow and end-point speed [m/s], a forward difference over ``h`` [s]."""
     e0, p0 = watched_points(q)
-    e1, p1 = watched_points(q + h * qd)
-    return float(max(np.linalg.norm(e1 - e0), np.linalg.norm(p1 - p0)) / h)
+    e1, p1 = watched_points(np.asarray(q, dtype=float) + h * np.asarray(qd, dtype=float))
+    return float(max(math.dist(e1, e0), math.dist(p1, p0)) / h)
 
 
 __all__ = ["SafetyLogic", "watched_points", "watched_speed"]

@@ -8,7 +8,10 @@ safety module (:mod:`.emulated_safety`). It never talks unasked, but for
 :meth:`~WamEmulator.send_error_frame`.
 
 Time is the emulator's own: :meth:`~WamEmulator.advance` steps the arm and runs the velocity
-and heartbeat checks. Serve frames with :meth:`~WamEmulator.serve` (one frame) or a thread
+and heartbeat checks. The safety module's heartbeat runs on that time too, unless a ``clock``
+is given (the sim process's run clock: its world catches up with the run clock in bursts
+after a stall, when simulated time races ahead of the requests the host sent in time).
+Serve frames with :meth:`~WamEmulator.serve` (one frame) or a thread
 (:meth:`~WamEmulator.start`), which can also advance the arm by the wall clock
 (``realtime_step``); or the owner advances it (a test, the sim process in lockstep). Public
 methods take the emulator's lock, so a thread may serve while another steps.
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import can
 import numpy as np
@@ -43,8 +47,10 @@ class WamEmulator:
     """The emulated WAM (see the module docstring). ``bus``: any python-can bus."""
 
     def __init__(self, bus: can.BusABC, arm: ArmBackend | None = None,
-                 config: EmulatorConfig | None = None) -> None:
+                 config: EmulatorConfig | None = None,
+                 clock: Callable[[], float] | None = None) -> None:
         self.bus = bus
+        self.clock = clock
         self.arm: ArmBackend = arm if arm is not None else RigidArm()
         self.cfg = cfg = config or EmulatorConfig()
         self.t = 0.0  # emulated time [s]
@@ -125,7 +131,7 @@ class WamEmulator:
         else:
             reply = puck.reply(req, q)
             if reply is not None and reply.to == ids.MOTOR_POSITION:
-                self.safety.last_positions = self.t  # the heartbeat: pucks report positions
+                self.safety.last_positions = self.now()  # the heartbeat: positions reported
             return reply
         return None
 
@@ -162,15 +168,21 @@ class WamEmulator:
             self.t += dt
             q, qd = self.arm.joint_state()
             self.safety.check_speed(watched_speed(q, qd))
-            self.safety.check_heartbeat(self.t)
+            self.safety.check_heartbeat(self.now())
 
-    def serve(self, timeout: float) -> bool:
-        """Receive one frame (waiting up to ``timeout`` [s]) and send its replies."""
+    def now(self) -> float:
+        """The safety module's time [s]: the ``clock``, or the emulated time."""
+        return self.t if self.clock is None else self.clock()
+
+    def serve(self, timeout: float, reply: bool = True) -> bool:
+        """Receive one frame (waiting up to ``timeout`` [s]) and send its replies (or, with
+        ``reply`` False, handle it and drop them: positions the owner knows to be stale)."""
         msg = self.bus.recv(timeout)
         if msg is None:
             return False
-        for reply in self.handle(msg):
-            self.bus.send(reply)
+        for out in self.handle(msg):
+            if reply:
+                self.bus.send(out)
         return True
 
     def start(self, realtime_step: float | None = None) -> WamEmulator:
@@ -222,7 +234,7 @@ class WamEmulator:
     def shift_activate(self) -> bool:
         """The operator's Shift-activate; False if the safety module refused."""
         with self._lock:
-            return self.safety.shift_activate(self.t)
+            return self.safety.shift_activate(self.now())
 
     def set_joint_state(self, q, qd=None) -> None:
         """Put the arm at ``q`` (4,) [rad] (the backend needs a ``set_state``)."""

@@ -91,17 +91,19 @@ class PuckLink:
     def collect(self, to: int, nodes: Iterable[int], accept: Callable[[pr.Frame], bool],
                 timeout: float, what: str) -> dict[int, pr.Frame]:
         """Wait up to ``timeout`` [s] for one frame to group ``to`` from each of ``nodes`` that
-        ``accept`` takes; :class:`ReplyTimeoutError` names the nodes that did not answer."""
+        ``accept`` takes; :class:`ReplyTimeoutError` names the nodes that did not answer.
+        Frames that arrived in time are taken even if this process wakes after the deadline
+        (a descheduled caller is no missing reply): after it, the pending ones are polled."""
         wanted = set(nodes)
         got: dict[int, pr.Frame] = {}
         deadline = time.monotonic() + timeout
         while len(got) < len(wanted):
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                missing = tuple(sorted(wanted - set(got)))
-                raise ReplyTimeoutError(missing, what, timeout)
-            frame = self.recv(remaining)
+            frame = self.recv(max(remaining, 0.0))
             if frame is None:
+                if remaining <= 0:
+                    missing = tuple(sorted(wanted - set(got)))
+                    raise ReplyTimeoutError(missing, what, timeout)
                 continue
             if frame.to == to and frame.sender in wanted and accept(frame):
                 got[frame.sender] = frame

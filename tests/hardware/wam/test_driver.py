@@ -79,7 +79,9 @@ def test_positions_read_back_within_the_22_bit_quantisation(rig, rng):
         np.testing.assert_array_equal(state.counts, rig.drv.transmission.joint_to_counts(q))
 
 
-def test_velocity_is_the_finite_difference_of_positions(rig):
+def test_velocity_unfiltered_is_the_finite_difference_of_positions(make_rig):
+    rig = make_rig(dataclasses.replace(FAST, velocity_cutoff=0.0))
+    rig.drv.connect()
     q0, qd = np.array(wam4.HOME_Q), np.array([0.5, -1.0, 2.0, -3.0])
     rig.emu.set_joint_state(q0)
     assert np.all(rig.drv.read_state().qd == 0)  # the first read has no previous one
@@ -88,6 +90,52 @@ def test_velocity_is_the_finite_difference_of_positions(rig):
     state = rig.drv.read_state()
     bound = 2 * rig.drv.transmission.position_quantum() / 0.002
     assert np.all(np.abs(state.qd - qd) <= bound) and state.t == rig.clock.t
+
+
+def _ramp(rig, q0, qd, steps, dt=0.002, glitch_at=-1):
+    """Read ``steps`` states of the ramp ``q0 + qd t``; at ``glitch_at`` the clock runs a
+    period late (a late read: the positions are a period older than the clock says)."""
+    out = []
+    for k in range(1, steps + 1):
+        rig.clock.t += dt
+        late = dt if k == glitch_at else 0.0
+        rig.emu.set_joint_state(q0 + qd * (k * dt - late))
+        out.append(rig.drv.read_state().qd)
+    return np.array(out)
+
+
+def _ramped_rig(make_rig, q0, qd, cutoff=None):
+    """A connected rig whose driver has read 30 states of the ramp and its speeds."""
+    cfg = FAST if cutoff is None else dataclasses.replace(FAST, velocity_cutoff=cutoff)
+    rig = make_rig(cfg)
+    rig.drv.connect()
+    rig.emu.set_joint_state(q0)
+    rig.drv.read_state()
+    return rig, _ramp(rig, q0, qd, 30)
+
+
+def test_velocity_filter_converges_on_a_ramp_and_damps_a_late_read(make_rig):
+    q0, qd = np.array(wam4.HOME_Q), np.array([0.5, -1.0, 2.0, -3.0])
+    rig, v = _ramped_rig(make_rig, q0, qd)  # libbarrett's 180 rad/s low-pass
+    w, dt = rig.drv.cfg.velocity_cutoff, 0.002
+    quantum = 2 * rig.drv.transmission.position_quantum() / dt
+    # a first-order lag from rest: qd (1 - exp(-w t)) at t = k dt
+    expected = qd * (1 - np.exp(-w * dt * np.arange(1, 31)))[:, None]
+    assert np.all(np.abs(v - expected) <= quantum + 1e-9)
+    assert np.all(np.abs(v[-1] - qd) <= 0.01 * np.abs(qd) + quantum)
+
+    raw, _ = _ramped_rig(make_rig, q0, qd, cutoff=0.0)
+    spikes = [np.abs(_ramp(r, q0 + 30 * dt * qd, qd, 5, glitch_at=2) - qd).max()
+              for r in (rig, raw)]
+    assert spikes[1] >= 0.9 * np.abs(qd).max()  # a late read zeroes, then doubles, a step
+    assert spikes[0] < 0.4 * spikes[1]
+
+
+def test_driver_config_rejects_a_negative_velocity_cutoff():
+    from juggle.hardware.wam import DriverConfig
+
+    with pytest.raises(ValueError, match="velocity_cutoff"):
+        DriverConfig(velocity_cutoff=-1.0)
 
 
 def test_start_refuses_while_the_safety_module_is_idle(rig):

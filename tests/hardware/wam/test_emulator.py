@@ -185,6 +185,40 @@ def test_heartbeat_fault_when_positions_stop(make_emu):
     assert pen.level("heartbeat") is Level.FAULT and pen.idle_light
 
 
+def test_heartbeat_on_an_external_clock_ignores_the_arms_time(bus):
+    """The sim process's emulator: the heartbeat runs on the run clock; a burst of simulated
+    time (the world catching up after a stall) is no gap in the host's requests."""
+    now = {"t": 50.0}
+    emu = WamEmulator(bus, RigidArm(q0=Q), EmulatorConfig(awake=True, heartbeat_timeout=0.1),
+                      clock=lambda: now["t"])
+    assert emu.shift_activate()
+    assert positions(emu)
+    for _ in range(100):  # 0.2 s of the arm's time in one instant of the clock
+        emu.advance(0.002)
+    assert emu.mode is SafetyMode.ACTIVE
+    now["t"] += 0.15  # the clock moves on without requests
+    emu.advance(0.0)
+    assert emu.mode is SafetyMode.IDLE and emu.pendant().faults == ("heartbeat",)
+
+
+def test_serve_without_replies_still_counts_the_request(bus, channel):
+    host = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    try:
+        now = {"t": 0.0}
+        emu = WamEmulator(bus, RigidArm(q0=Q), EmulatorConfig(awake=True), clock=lambda: now["t"])
+        assert emu.shift_activate()
+        now["t"] = 0.05
+        host.send(pr.position_request(MOTOR.number(Prop.P)).to_message())
+        assert emu.serve(1.0, reply=False)
+        assert emu.frames == 1 and emu.safety.last_positions == 0.05
+        assert host.recv(0.05) is None  # the stale positions were not sent
+        host.send(pr.position_request(MOTOR.number(Prop.P)).to_message())
+        assert emu.serve(1.0)
+        assert host.recv(1.0) is not None
+    finally:
+        host.shutdown()
+
+
 def test_estop_cuts_the_pucks_and_the_zero_flag(make_emu):
     emu = make_emu(awake=True, zeroed=True)
     assert emu.shift_activate()
