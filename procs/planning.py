@@ -14,6 +14,8 @@ from __future__ import annotations
 import time
 from collections import deque
 
+import numpy as np
+
 from juggle.model.robot import load_robot
 from juggle.planning.online import VACANT, OnlinePlanner
 from juggle.planning.planner import Planner
@@ -81,7 +83,7 @@ def run(node: Node) -> None:
         d["decision"] = DECISIONS.index(decision.code)
         d["plan_seq"] = plan.seq
         traj = None if decision.plan is None else decision.plan.trajectory
-        if traj is not None and node.clock.now() - traj.t_start > rt.plan_late_max:
+        if traj is not None and _too_late(online, traj, node.clock.now(), cfg):
             online.withdraw()  # the arm would jump onto it: keep the current plan
             d["decision"] = DECISIONS.index("late")
             traj = None
@@ -106,3 +108,17 @@ def run(node: Node) -> None:
                  solve_ms_p50=solves.percentile(50), solve_ms_p99=solves.percentile(99),
                  replan_hz=len(recent) / 5.0, mocap_to_plan_ms_p50=m2p.percentile(50))
         node.beat()
+
+
+def _too_late(online, traj, now: float, cfg) -> bool:
+    """A plan ready after its start time is taken only if it is less than
+    ``runtime.plan_late_max`` late and the controller's PD torque steps by at most
+    ``runtime.plan_jump_max`` when it switches to it (one control period from now)."""
+    late = now - traj.t_start
+    if late <= 0:
+        return False
+    if late > cfg.runtime.plan_late_max:
+        return True
+    t_switch = now + 1.0 / cfg.control.rate_hz
+    jump = online.setpoint_jump(t_switch, np.asarray(cfg.control.kp), np.asarray(cfg.control.kd))
+    return bool(np.max(jump) > cfg.runtime.plan_jump_max)

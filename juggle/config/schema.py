@@ -663,6 +663,12 @@ class RuntimeConfig:
         0.1, "A live plan ready later than this after its start time is withdrawn (the arm "
         "would jump onto it); the current plan stays [s].", ge=0,
     )
+    plan_jump_max: float = setting(
+        20.0, "... and one ready after its start time only if switching to it steps the "
+        "controller's PD torque by at most this on every joint, kp |dq| + kd |dqd| against "
+        "the current plan [N m] (a plan 0.1 s late stepped J1 by 90 N m and the WAM's "
+        "safety module faulted on the torque).", gt=0,
+    )
     plan_latency_max: float = setting(
         0.55, "Live plans start after the measured solve time (p75 of the last 20 successful "
         "solves, times 1.3, kept apart for new catches and for warm replans; at least "

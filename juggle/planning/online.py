@@ -126,6 +126,21 @@ class OnlinePlanner:
             return self.rest.copy(), np.zeros(4), np.zeros(4)
         return traj.sample(t)
 
+    def setpoint_jump(self, t: float, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
+        """How much the controller's PD torque would step at ``t`` [s] if it switched from the
+        plan before the newest to the newest: ``kp |dq| + kd |dqd|`` per joint (4,) [N m]
+        (gains [N m/rad], [N m s/rad]). Zero without a newer plan; a plan ready before its
+        start time continues the previous one and steps by nothing."""
+        if self._previous is None:
+            return np.zeros(4)
+        new = self.state_at(t)
+        prev_plan = self._previous[0]
+        if prev_plan is None or prev_plan.trajectory is None:
+            old = (self.rest.copy(), np.zeros(4))
+        else:
+            old = prev_plan.trajectory.sample(t)[:2]
+        return np.asarray(kp) * np.abs(new[0] - old[0]) + np.asarray(kd) * np.abs(new[1] - old[1])
+
     def withdraw(self) -> None:
         """The newest plan did not reach the arm (the live system drops a plan that is ready
         too late): the plan before it is current again. Once per plan; counted."""

@@ -69,9 +69,11 @@ class JointTrajectory:
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, qd, qdd (4,) each at time ``t`` [s]; before the start and after the end the
-        trajectory holds its first and last state (with zero velocity and acceleration)."""
+        trajectory holds its first and last state (with zero velocity and acceleration). At
+        the start it is the first knot state, velocity and acceleration included (a replan
+        starts moving)."""
         kl = self._knot_list  # type: ignore[attr-defined]
-        if t <= kl[0]:
+        if t < kl[0]:
             s = self.states[0]
             return s[:NJ].copy(), np.zeros(NJ), np.zeros(NJ)
         if t >= kl[-1]:

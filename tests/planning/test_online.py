@@ -130,3 +130,21 @@ def test_withdrawing_a_first_plan_leaves_the_arm_idle(planner):
     assert d.code == "planned"
     online.withdraw()
     assert online.current is None and online.ball is None and online.phase(0.1) == IDLE
+
+
+def test_setpoint_jump_is_zero_at_the_start_and_grows_with_lateness(planner):
+    """The live process takes a late plan only if switching to it steps the PD torque
+    little: at its start time the new plan continues the old one exactly."""
+    kp, kd = np.array(CFG.control.kp), np.array(CFG.control.kd)
+    online = OnlinePlanner(planner, CFG)
+    assert np.all(online.setpoint_jump(0.0, kp, kd) == 0)  # no plan before: nothing to step
+    first = online.update(0.0, _catch(0.7)).plan
+    # the first plan against the rest pose it starts from
+    np.testing.assert_allclose(online.setpoint_jump(first.trajectory.t_start, kp, kd), 0.0,
+                               atol=1e-9)
+    now = 1.0 / CFG.planner.rate_hz + 0.001
+    second = online.update(now, _catch(0.68, 0.05)).plan  # the catch moved 5 cm, 20 ms
+    t0 = second.trajectory.t_start
+    np.testing.assert_allclose(online.setpoint_jump(t0, kp, kd), 0.0, atol=1e-6)
+    steps = [online.setpoint_jump(t0 + late, kp, kd).max() for late in (0.02, 0.1)]
+    assert 0 < steps[0] < steps[1]

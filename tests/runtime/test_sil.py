@@ -19,6 +19,7 @@ from juggle.config.loader import REPO_ROOT
 from juggle.control.command import Command, Mode
 from juggle.hardware.wam import EmulatorConfig, WamEmulator
 from juggle.model.robot import load_robot
+from juggle.runtime.logfiles import load_run
 from juggle.runtime.robot_link import CanRobotLink
 from juggle.sim.wam_arm import WorldArm
 from juggle.sim.world import World
@@ -198,6 +199,27 @@ def test_can_link_before_the_first_state_is_none_and_idles_without_shutdown(sil_
 # --- live -------------------------------------------------------------------------------------
 def _channel() -> str:
     return f"can.channel=juggle-sil-test-{os.getpid()}-{next(_names)}"
+
+
+def test_a_sil_session_catches_and_throws_balls(tmp_path):
+    """`juggle run config/sil.yaml --headless --duration`: the whole chain over NatNet and
+    CAN juggles. The bar is behaviour, not a success rate: on a loaded 2-core machine the
+    live planner withdraws many new catches as late."""
+    live = wait_live(start_live(tmp_path, _channel(), duration=25, config="config/sil.yaml"),
+                     tmp_path)
+    assert live.code == 0, live.stdout + live.stderr
+    assert "stopped: --duration 25 s elapsed" in live.stdout
+    run = load_run(live.run_dir)
+    robot = run.summary["robot"]
+    assert robot["catches"] >= 1  # balls caught in the funnel (ground truth) ...
+    thrown = robot["successes"] + robot["failures"].get("throw_missed", 0)
+    assert thrown >= 1  # ... and thrown back toward the partner
+    assert run.summary["tracked"]["robot_catches"] >= 1  # as the tracker saw it over NatNet
+    assert run.summary["control"]["commands_outside_limits"] == 0
+    kinds = [n["kind"] for n in run.notes()]
+    assert "fault" not in kinds and "safe_stop" in kinds  # ended by the requested safe stop
+    frames = run.channels["frames"]
+    assert len(frames) > 100 * 20  # the NatNet stream at mocap.rate_hz reached the tracker
 
 
 def test_sil_kill_9_of_control_leaves_the_emulator_heartbeat_to_idle_the_arm(tmp_path):
