@@ -2,7 +2,7 @@
 
 Per tick (a fixed schedule, next tick += period, sleep then spin, overruns counted, never
 bursting): read the measured joint state from the backend, take a new plan once its start
-time has come (:class:`~juggle.runtime.policies.PlanSwitch`, as the lockstep session does),
+time has come (:class:`~juggle.planning.schedule.PlanSchedule`, the planner's own rule),
 :meth:`juggle.control.Controller.step` (with its pre-send checks), send the command, publish
 the robot state (with the funnel pose) and log the tick. A silent planner means hold the last
 setpoint, then stop safely (:class:`~juggle.runtime.policies.PlannerSilence`); the
@@ -17,10 +17,11 @@ from juggle.control import Controller, ControllerSettings
 from juggle.control.stop import Stage
 from juggle.model.kinematics import Kinematics
 from juggle.model.robot import load_robot
+from juggle.planning.schedule import PlanSchedule
 from juggle.runtime.clock import LoopClock
 from juggle.runtime.codec import decode_plan
 from juggle.runtime.node import Node
-from juggle.runtime.policies import PlannerSilence, PlanSwitch, Window
+from juggle.runtime.policies import PlannerSilence, Window
 from juggle.runtime.records import FAULT, MODES
 from juggle.runtime.robot_link import CanRobotLink, SimRobotLink
 
@@ -47,7 +48,7 @@ def run(node: Node) -> None:
             link.close()
         return
     clock = LoopClock(node.clock, 1.0 / cfg.control.rate_hz, spin=cfg.control.spin)
-    switch = PlanSwitch()
+    schedule: PlanSchedule = PlanSchedule()
     traj, plan_seq, bad_plans, ordered = None, 0, 0, False
     while node.running:
         err = clock.wait()
@@ -66,10 +67,11 @@ def run(node: Node) -> None:
             plan_seq = int(rec["seq"])
             plan_lat.add((now - float(rec["t"])) * 1e6)
             try:
-                switch.offer(decode_plan(rec))  # it takes over at its start time
+                schedule.add(decode_plan(rec))  # it takes over at its start time
             except ValueError:
                 bad_plans += 1  # a malformed plan is dropped; the current one stays
-        traj = switch.at(now)
+        schedule.prune(now)
+        traj = schedule.at(now)
         if node.stop_requested and not ordered:
             ordered = True
             controller.safe_stop(f"supervisor: {node.stop_reason() or 'stop'}")

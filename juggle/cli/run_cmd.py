@@ -15,7 +15,8 @@ def register(sub: Any) -> None:
     p = sub.add_parser(
         "run", help="run the live system: processes, channels, watchdogs, dashboard",
         description="Start the live processes (sim, mocap, tracking, planning, control, "
-        "logger) in real time; stop with Ctrl-C, SIGTERM or --duration. Exit status 0 for a "
+        "logger; no sim with runtime.world: lab) in real time; stop with Ctrl-C, SIGTERM or "
+        "--duration. Exit status 0 for a "
         "requested stop, 1 for a fault (the message names the process and the reason).",
     )
     add_config_args(p)

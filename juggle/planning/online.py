@@ -32,6 +32,7 @@ import numpy as np
 from juggle.config.schema import Config
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem
+from juggle.planning.schedule import PlanSchedule
 from juggle.planning.trajectory import JointTrajectory
 
 IDLE = "idle"
@@ -101,6 +102,7 @@ class OnlinePlanner:
         self.ball: int | None = None  # the ball the current plan catches
         self._last_solve = -np.inf
         self._previous: tuple[Plan | None, int | None] | None = None
+        self.schedule: PlanSchedule[JointTrajectory] = PlanSchedule()  # as the controller's
         self.stats = OnlineStats()
 
     @property
@@ -120,8 +122,12 @@ class OnlinePlanner:
         return RECOVERY
 
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, qd, qdd) the controller will command at ``t`` (the rest pose when idle)."""
-        traj = self.trajectory
+        """(q, qd, qdd) the controller will command at ``t``: the plan in effect then
+        (:class:`~juggle.planning.schedule.PlanSchedule`; the rest pose before any)."""
+        return self._sample(self.schedule.at(t), t)
+
+    def _sample(self, traj: JointTrajectory | None,
+                t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if traj is None:
             return self.rest.copy(), np.zeros(4), np.zeros(4)
         return traj.sample(t)
@@ -134,11 +140,7 @@ class OnlinePlanner:
         if self._previous is None:
             return np.zeros(4)
         new = self.state_at(t)
-        prev_plan = self._previous[0]
-        if prev_plan is None or prev_plan.trajectory is None:
-            old = (self.rest.copy(), np.zeros(4))
-        else:
-            old = prev_plan.trajectory.sample(t)[:2]
+        old = self._sample(self.schedule.before_newest_at(t), t)
         return np.asarray(kp) * np.abs(new[0] - old[0]) + np.asarray(kd) * np.abs(new[1] - old[1])
 
     def withdraw(self) -> None:
@@ -148,6 +150,7 @@ class OnlinePlanner:
             return
         self.current, self.ball = self._previous
         self._previous = None
+        self.schedule.drop_newest()
         self.stats.withdrawn += 1
 
     def update(self, now: float, prediction: Prediction | None) -> Decision:
@@ -192,6 +195,9 @@ class OnlinePlanner:
             self.stats.cold += 1
         self._previous = (self.current, self.ball)
         self.current, self.ball = plan, prediction.ball
+        if plan.trajectory is not None:
+            self.schedule.prune(now)
+            self.schedule.add(plan.trajectory)
         kind = "replanned" if same else "new catch"
         return Decision(plan, phase, f"{kind}: {plan.status} in {plan.stats.iterations} "
                         "iterations", plan)

@@ -5,7 +5,6 @@
 - :class:`PlannerSilence`: what the control process does when the planner stops beating.
 - :class:`InvalidRun`: consecutive invalid mocap frames, and when they become a fault.
 - :class:`LatencyEstimate`: how far ahead a live plan must start to cover its solve time.
-- :class:`PlanSwitch`: the control process takes a new plan at its start time, not before.
 """
 
 from __future__ import annotations
@@ -139,29 +138,3 @@ class LatencyEstimate:
             return self.floor
         q = float(np.percentile(np.fromiter(self._solves, float), self.quantile)) * self.margin
         return min(max(q, self.floor), self.ceiling)
-
-
-class PlanSwitch:
-    """The plan the controller tracks: a newly received plan takes over at its start time
-    (the lockstep session's rule); until then the current one goes on. A plan usually arrives
-    early (it starts after the estimated solve time): taken at once, it would hold its
-    first state with zero velocity until its start, braking the arm in mid-motion.
-
-    ``offer(plan)`` a received plan (it replaces one still pending); ``at(t)`` the plan to
-    sample at tick time ``t`` [s] (None: hold). Plans need ``t_start`` [s]."""
-
-    def __init__(self) -> None:
-        self.current = None
-        self.pending = None
-        self.switches = 0
-
-    def offer(self, plan) -> None:
-        self.pending = plan
-
-    def at(self, t: float):
-        p = self.pending
-        if p is not None and t >= p.t_start:
-            self.current, self.pending = p, None
-            self.switches += 1
-        return self.current
-

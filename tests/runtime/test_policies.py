@@ -13,7 +13,6 @@ from juggle.runtime.policies import (
     InvalidRun,
     LatencyEstimate,
     PlannerSilence,
-    PlanSwitch,
     Stall,
     Window,
 )
@@ -217,23 +216,3 @@ def test_latency_forgets_old_solves():
     for _ in range(3):
         est.add(0.1)
     assert est.value == pytest.approx(0.1)
-
-
-class _Plan:
-    def __init__(self, t_start):
-        self.t_start = t_start
-
-
-def test_plan_switch_takes_a_plan_at_its_start_time_not_before():
-    sw = PlanSwitch()
-    assert sw.at(0.0) is None  # nothing yet: hold
-    first, second, third = _Plan(0.1), _Plan(0.5), _Plan(0.6)
-    sw.offer(first)
-    assert sw.at(0.05) is None and sw.at(0.1) is first
-    sw.offer(second)  # arrives early: the first goes on until 0.5
-    assert sw.at(0.3) is first
-    sw.offer(third)  # a newer replan replaces the pending one
-    assert sw.at(0.55) is first and sw.at(0.6) is third and sw.switches == 2
-    late = _Plan(0.2)  # a late plan (start time past) takes over at once
-    sw.offer(late)
-    assert sw.at(0.7) is late and sw.pending is None

@@ -160,6 +160,37 @@ def test_can_link_returns_the_last_state_on_a_timeout_and_reports(sil_pair):
     assert link.read()[0] == 0.7
 
 
+@pytest.mark.parametrize("failure", ["missing reply", "bus error"])
+def test_a_missing_reply_or_a_bus_error_leads_the_controller_to_a_safe_stop(sil_pair, failure):
+    """The control process's loop body over CAN: the link hands the controller its last good
+    state, whose age passes control.stale_after, and the controller stops safely."""
+    from juggle.control import Controller, ControllerSettings
+
+    emu, link, clock, reports = sil_pair
+    controller = Controller(load_robot(None), ControllerSettings.from_config(SIL))
+    period = 1.0 / SIL.control.rate_hz
+
+    def tick(k: int):
+        clock.t = 1.0 + k * period
+        t_state, q, qd = link.read()
+        link.send(controller.step(clock.t, q, qd, t_state, None))
+
+    for k in range(5):
+        tick(k)
+    assert not controller.stopping
+    if failure == "missing reply":
+        emu.silence(2)
+    else:
+        link.bus.shutdown()  # the adapter is gone: every send and receive fails
+    k = 5
+    while not controller.stopping and k < 5 + 200:
+        tick(k)
+        k += 1
+    assert controller.stopping and "stale" in controller.stats.last_stop
+    assert (k - 5) * period <= SIL.control.stale_after + 2 * period
+    assert reports and all(not fatal for _, fatal in reports)  # counted, not fatal
+
+
 def test_can_link_reports_a_safety_stop_as_fatal(sil_pair):
     emu, link, clock, reports = sil_pair
     assert link.read() is not None

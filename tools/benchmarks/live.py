@@ -4,7 +4,8 @@ Runs the real command in a temporary log directory (the processes at their confi
 priorities; SCHED_FIFO where permitted) and reads its summary: the control loop's period error
 and overruns, the latency from a mocap frame's exposure to the planner's call that uses it, the
 frame and plan channel latencies, and the trial result. ``JUGGLE_BENCH_LIVE_SECONDS`` changes
-the duration (default 60).
+the duration (default 60), ``JUGGLE_BENCH_LIVE_CONFIG`` the configuration file (default
+``config/sim.yaml``; ``config/sil.yaml``: software in the loop over NatNet and CAN).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 
 SECONDS = float(os.environ.get("JUGGLE_BENCH_LIVE_SECONDS", "60"))
 REPO = Path(__file__).resolve().parents[2]
+CONFIG = os.environ.get("JUGGLE_BENCH_LIVE_CONFIG", "config/sim.yaml")
 
 DESCRIPTION = {
     "control_period_err_us_p99": "control loop: p99 of the wake-up error per tick [us]",
@@ -38,9 +40,13 @@ DESCRIPTION = {
 def run() -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.run(
-            [sys.executable, "-m", "juggle.cli.main", "run", str(REPO / "config/sim.yaml"),
+            [sys.executable, "-m", "juggle.cli.main", "run", str(REPO / CONFIG),
              "--headless", "--duration", str(SECONDS), "--set", f"logging.dir={tmp}"],
             capture_output=True, text=True, cwd=REPO, timeout=SECONDS + 600)
+        ends = [ln for ln in (proc.stdout + proc.stderr).splitlines()
+                if ln.startswith("juggle run: ") and not ln.startswith("juggle run: log ")]
+        if ends:
+            print(ends[-1], file=sys.stderr)  # how the run ended (stdout is for --json)
         runs = sorted(Path(tmp).iterdir())
         if not runs or not (runs[-1] / "summary.json").is_file():
             raise RuntimeError(f"juggle run left no summary: {proc.stderr[-2000:]}")
