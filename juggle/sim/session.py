@@ -36,6 +36,7 @@ from juggle.model.robot import RobotModel
 from juggle.planning.online import OnlinePlanner, Prediction
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
+from juggle.planning.schedule import PlanSchedule
 from juggle.planning.trajectory import JointTrajectory
 from juggle.sim.log import SessionLog
 from juggle.sim.mocap import SimMocap
@@ -150,7 +151,7 @@ class Session:
         self.control_every = max(1, round(1.0 / (cfg.control.rate_hz * self.dt)))
         self.events: list[PhaseEvent] = []
         self.active_traj: JointTrajectory | None = None
-        self.pending: list[tuple[float, JointTrajectory]] = []
+        self.plans: PlanSchedule[_Effect] = PlanSchedule()  # the live controller's rule
         self.late_plans = 0
         self.step_count = 0
 
@@ -223,8 +224,10 @@ class Session:
             self.mocap.expose(t, w.visible_positions())
         for frame in self.mocap.delivered(t):
             self._track(t, frame.t, frame.markers)
-        while self.pending and self.pending[0][0] <= t + 1e-9:
-            self.active_traj = self.pending.pop(0)[1]
+        self.plans.prune(t + 1e-9)
+        effect = self.plans.at(t + 1e-9)
+        if effect is not None:
+            self.active_traj = effect.trajectory
         if self.step_count % self.control_every == 0:
             q, qd = w.joint_state()
             w.set_torque(self.controller.step(t, q, qd, t, self.active_traj).tau)
@@ -255,7 +258,7 @@ class Session:
                 if ready > effect:
                     self.late_plans += 1
                     effect = ready
-            self.pending = [(effect, traj)]
+            self.plans.add(_Effect(effect, traj))
             ball = self._true_ball(out, out.selected)
             active = self.world.active
             if ball is not None and ball in active:
@@ -296,3 +299,12 @@ class Session:
         w = self.world
         return SessionResult(self.settings, w.records, self.events, w.time, wall, planner,
                              controller, tracker, w.partner_skipped)
+
+
+@dataclass(frozen=True)
+class _Effect:
+    """A plan and when it takes effect [s]: its start, or when its measured solve ended."""
+
+    t_start: float
+    trajectory: JointTrajectory
+
