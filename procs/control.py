@@ -6,7 +6,8 @@ time has come (:class:`~juggle.planning.schedule.PlanSchedule`, the planner's ow
 :meth:`juggle.control.Controller.step` (with its pre-send checks), send the command, publish
 the robot state (with the funnel pose) and log the tick. A silent planner means hold the last
 setpoint, then stop safely (:class:`~juggle.runtime.policies.PlannerSilence`); the
-supervisor's stop order starts the safe stop (damp, hold, idle).
+supervisor's stop order starts the safe stop (damp, hold, idle), and so does the supervisor's
+death: the loop goes on until the arm is idle (the real WAM outlives its supervisor).
 """
 
 from __future__ import annotations
@@ -22,11 +23,12 @@ from juggle.runtime.clock import LoopClock
 from juggle.runtime.codec import decode_plan
 from juggle.runtime.node import Node
 from juggle.runtime.policies import PlannerSilence, Window
-from juggle.runtime.records import FAULT, MODES
+from juggle.runtime.records import FAULT, MODES, SHUTDOWN
 from juggle.runtime.robot_link import CanRobotLink, SimRobotLink
 
 STAGES = tuple(Stage)
 FIRST_STATE_TIMEOUT = 2.0  # [s] of run time for the robot backend's first joint state
+_ORPHAN_STOP = 5.0  # [s] the longest safe stop after the supervisor's death (damp 2, hold 0.5)
 _NAN4 = np.full(4, np.nan)
 
 
@@ -50,7 +52,13 @@ def run(node: Node) -> None:
     clock = LoopClock(node.clock, 1.0 / cfg.control.rate_hz, spin=cfg.control.spin)
     schedule: PlanSchedule = PlanSchedule()
     traj, plan_seq, bad_plans, ordered = None, 0, 0, False
-    while node.running:
+    orphaned_until = None  # the supervisor died: the safe stop's deadline [s of run time]
+    while node.running or _orphaned_stop(node, controller, orphaned_until):
+        if orphaned_until is None and not node.parent_alive:
+            orphaned_until = node.clock.now() + _ORPHAN_STOP
+            if not controller.stopping:
+                controller.safe_stop("supervisor died")
+            ordered = True
         err = clock.wait()
         errors.add(err)
         state = link.read()
@@ -110,6 +118,16 @@ def run(node: Node) -> None:
     link.send_idle(node.clock.now())
     if isinstance(link, CanRobotLink):
         link.close()
+
+
+def _orphaned_stop(node: Node, controller: Controller, until: float | None) -> bool:
+    """After the supervisor's death: go on until the safe stop has idled the arm (the robot
+    outlives its supervisor: the WAM on its bus), at most ``_ORPHAN_STOP`` [s]."""
+    if node.parent_alive or node.command() >= SHUTDOWN:
+        return False  # a running supervisor, or its ordered shutdown
+    if until is None:
+        return True  # the loop body starts the safe stop
+    return controller.stage != Stage.IDLE and node.clock.now() < until
 
 
 def _link(node: Node) -> SimRobotLink | CanRobotLink:

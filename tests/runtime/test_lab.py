@@ -150,12 +150,16 @@ def _capture_markers(cfg) -> np.ndarray:
     return world @ to_capture[:3, :3].T + to_capture[:3, 3]
 
 
-def test_a_lab_run_drives_the_wam_and_reads_motive(tmp_path):
+@contextlib.contextmanager
+def _play_lab(tmp_path, duration: float | None):
+    """`juggle run config/lab.yaml` while this test plays the lab: Motive (a NatNet emitter
+    with static markers) and the WAM (an emulator on the supervisor's shared-memory bus,
+    Shift-activated once the driver has connected). Yields (the run's process, the emulator,
+    the configuration)."""
     from juggle.hardware.canbus.segments import read_table
     from juggle.hardware.natnet.emitter import NatNetEmitter
     from juggle.hardware.wam import EmulatorConfig, WamEmulator, open_bus
     from juggle.hardware.wam.arm import RigidArm
-    from juggle.hardware.wam.safety import SafetyMode
 
     channel = f"juggle-lab-test-{os.getpid()}-{next(_names)}"
     cfg = load_config(LAB_FILE, ["can.interface=juggle_shm", f"can.channel={channel}"])
@@ -177,7 +181,7 @@ def test_a_lab_run_drives_the_wam_and_reads_motive(tmp_path):
         # this 2-core machine: the default pinning, no CPU 2 or 3
         "runtime.control_cpu=1", "runtime.planning_cpu=1", "runtime.mocap_cpu=0",
         "runtime.tracking_cpu=0", "runtime.logger_cpu=0",
-        duration=4.0, config="config/lab.yaml")
+        duration=duration, config="config/lab.yaml")
     emu = bus = None
     try:
         wait_for(lambda: read_table(channel) is not None or proc.poll() is not None, 120,
@@ -193,13 +197,7 @@ def test_a_lab_run_drives_the_wam_and_reads_motive(tmp_path):
         wait_for(lambda: (all(p.ready for p in emu.pucks) and emu.safety.ifault > 0)
                  or proc.poll() is not None, 200, "the driver to connect")
         assert emu.shift_activate(), "the operator's Shift-activate"  # on the pendant
-        run = wait_live(proc, tmp_path)
-        assert run.code == 0, run.stdout + run.stderr
-        assert "catches tracked" in run.stdout
-        wait_for(lambda: emu.mode == SafetyMode.IDLE and all(m == 0 for m in emu.puck_modes()),
-                 5.0, "the driver's shutdown to idle the WAM")
-        # the service thread ends when the supervisor closes the bus at the run's end
-        assert emu.error is None or "closed by its owner" in str(emu.error), emu.error
+        yield proc, emu, cfg
     finally:
         stop.set()
         cameras.join(2.0)
@@ -215,6 +213,19 @@ def test_a_lab_run_drives_the_wam_and_reads_motive(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_a_lab_run_drives_the_wam_and_reads_motive(tmp_path):
+    from juggle.hardware.wam.safety import SafetyMode
+
+    with _play_lab(tmp_path, 4.0) as (proc, emu, cfg):
+        run = wait_live(proc, tmp_path)
+        assert run.code == 0, run.stdout + run.stderr
+        assert "catches tracked" in run.stdout
+        wait_for(lambda: emu.mode == SafetyMode.IDLE and all(m == 0 for m in emu.puck_modes()),
+                 5.0, "the driver's shutdown to idle the WAM")
+        # the service thread ends when the supervisor closes the bus at the run's end
+        assert emu.error is None or "closed by its owner" in str(emu.error), emu.error
     log = load_run(run.run_dir)
     assert [p["name"] for p in log.processes] == list(process_names(cfg))  # no sim
     stages = {bytes(s).decode() for s in log.channels["control"]["stage"]}
@@ -225,3 +236,35 @@ def test_a_lab_run_drives_the_wam_and_reads_motive(tmp_path):
     assert summary is not None and summary["world"] == "lab" and "robot" not in summary
     assert summary["exit"]["requested"] is True
     assert not log.notes("robot_watchdog")
+
+
+def test_the_supervisors_death_in_the_lab_safe_stops_the_wam(tmp_path):
+    """kill -9 of `juggle run` itself: the processes end themselves, but the real WAM stays;
+    the control process first damps, holds and idles it, and shuts the driver down (no
+    heartbeat fault: it kept requesting positions to the end)."""
+    from juggle.hardware.wam.safety import SafetyMode
+
+    with _play_lab(tmp_path, None) as (proc, emu, _cfg):
+        out = tmp_path / "stdout.txt"
+
+        def running_for_2s():
+            for line in out.read_text().splitlines():
+                if line.startswith("t=") and float(line[2:].split("s")[0]) >= 2.0:
+                    return True
+            return proc.poll() is not None
+        wait_for(running_for_2s, 300, "the run to be 2 s in")
+        assert proc.poll() is None and emu.mode == SafetyMode.ACTIVE
+        proc.kill()  # SIGKILL: no stop order, no cleanup
+        proc.wait()
+        at_kill = emu.frames
+        wait_for(lambda: emu.mode == SafetyMode.IDLE and all(m == 0 for m in emu.puck_modes()),
+                 15.0, "the control process to safe-stop and idle the WAM")
+        assert not emu.safety.faults_seen, emu.safety.faults_seen  # idled by the host
+        # the safe stop's cycles (damp until still, hold control.hold_time = 0.5 s: 250 cycles
+        # of a position request and torques), not a shutdown at once (a dozen frames)
+        assert emu.frames - at_kill > 200, emu.frames - at_kill
+    run_dir = next(p for p in tmp_path.iterdir() if p.is_dir())
+    log = load_run(run_dir)
+    stages = [bytes(s).decode() for s in log.channels["control"]["stage"]]
+    assert stages[0] == "run"
+
