@@ -55,6 +55,11 @@ class Constraint:
         return ", ".join(parts)
 
 
+def join_key(prefix: str, name: str) -> str:
+    """The dotted key of setting ``name`` in the section at ``prefix`` ('' at the root)."""
+    return f"{prefix}.{name}" if prefix else name
+
+
 def setting(default: Any, doc: str, **constraint: Any) -> Any:
     """Declare a dataclass field with its one default, its documentation and its constraints."""
     meta = {"doc": doc, "constraint": Constraint(**constraint)}

@@ -3,6 +3,8 @@
 Units: lengths [m], times [s], angles [rad], rates [Hz], torques [N m]. Frames: the world
 frame of :mod:`juggle.model.wam4` (floor origin below the shoulder, x forward, y left, z up).
 ``juggle config doc`` prints this reference as a table; ``docs/configuration.md`` is that output.
+The sections of the lab hardware (:mod:`juggle.config.hardware`) and the live system
+(:mod:`juggle.config.runtime`) live in modules of their own; :class:`Config` assembles all.
 """
 
 from __future__ import annotations
@@ -10,7 +12,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from juggle.config.fields import ConfigError, section, setting
+from juggle.config.fields import ConfigError, join_key, section, setting
+from juggle.config.hardware import CanConfig, NatNetConfig
+from juggle.config.runtime import RuntimeConfig
 from juggle.model import wam4
 
 _REST = tuple(round(v, 6) for v in wam4.REST_Q)
@@ -20,10 +24,6 @@ def _require_below(lo: tuple[float, ...], hi: tuple[float, ...], key_lo: str, ke
     for i, (a, b) in enumerate(zip(lo, hi, strict=True)):
         if not a < b:
             raise ConfigError(f"{key_lo}[{i}] = {a:g} must be below {key_hi}[{i}] = {b:g}")
-
-
-def _join(prefix: str, name: str) -> str:
-    return f"{prefix}.{name}" if prefix else name
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class LimitsConfig:
     )
 
     def validate(self, prefix: str) -> None:
-        _require_below(self.q_min, self.q_max, _join(prefix, "q_min"), _join(prefix, "q_max"))
+        _require_below(self.q_min, self.q_max, join_key(prefix, "q_min"), join_key(prefix, "q_max"))
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class RobotConfig:
         ):
             if not lo <= q <= hi:
                 raise ConfigError(
-                    f"{_join(prefix, 'rest_q')}[{i}] = {q:g}: must lie within the joint limits "
+                    f"{join_key(prefix, 'rest_q')}[{i}] = {q:g}: must lie within the joint limits "
                     f"[{lo:g}, {hi:g}]"
                 )
 
@@ -107,7 +107,7 @@ class CatchConfig:
     )
 
     def validate(self, prefix: str) -> None:
-        key = _join(prefix, "workspace")
+        key = join_key(prefix, "workspace")
         for i, v in enumerate(self.workspace):
             if len(v) != 2:
                 raise ConfigError(f"{key}[{i}] = {list(v)}: expected an (x, y) pair")
@@ -162,8 +162,8 @@ class PartnerConfig:
 
     def validate(self, prefix: str) -> None:
         _require_below(
-            self.region_min, self.region_max, _join(prefix, "region_min"),
-            _join(prefix, "region_max")
+            self.region_min, self.region_max, join_key(prefix, "region_min"),
+            join_key(prefix, "region_max")
         )
 
 
@@ -231,12 +231,12 @@ class TrackingConfig:
     )
 
     def validate(self, prefix: str) -> None:
-        _require_below(self.volume_min, self.volume_max, _join(prefix, "volume_min"),
-                       _join(prefix, "volume_max"))
+        _require_below(self.volume_min, self.volume_max, join_key(prefix, "volume_min"),
+                       join_key(prefix, "volume_max"))
         if self.min_fit_samples > self.fit_window:
             raise ConfigError(
-                f"{_join(prefix, 'min_fit_samples')} = {self.min_fit_samples}: must not exceed "
-                f"{_join(prefix, 'fit_window')} = {self.fit_window}"
+                f"{join_key(prefix, 'min_fit_samples')} = {self.min_fit_samples}: must not exceed "
+                f"{join_key(prefix, 'fit_window')} = {self.fit_window}"
             )
 
 
@@ -384,19 +384,19 @@ class PlannerConfig:
 
     def validate(self, prefix: str) -> None:
         if self.n_cone >= self.n_recovery:
-            raise ConfigError(f"{_join(prefix, 'n_cone')} = {self.n_cone}: must be below "
-                              f"{_join(prefix, 'n_recovery')} = {self.n_recovery}")
+            raise ConfigError(f"{join_key(prefix, 'n_cone')} = {self.n_cone}: must be below "
+                              f"{join_key(prefix, 'n_recovery')} = {self.n_recovery}")
         if self.cone_time >= self.recovery_time:
-            raise ConfigError(f"{_join(prefix, 'cone_time')} = {self.cone_time:g}: must be "
-                              f"below {_join(prefix, 'recovery_time')} = "
+            raise ConfigError(f"{join_key(prefix, 'cone_time')} = {self.cone_time:g}: must be "
+                              f"below {join_key(prefix, 'recovery_time')} = "
                               f"{self.recovery_time:g}")
         if self.follow_through < self.cone_time:
-            raise ConfigError(f"{_join(prefix, 'follow_through')} = {self.follow_through:g}: "
-                              f"must be at least {_join(prefix, 'cone_time')} = "
+            raise ConfigError(f"{join_key(prefix, 'follow_through')} = {self.follow_through:g}: "
+                              f"must be at least {join_key(prefix, 'cone_time')} = "
                               f"{self.cone_time:g}")
         if self.min_lead >= self.max_lead:
-            raise ConfigError(f"{_join(prefix, 'min_lead')} = {self.min_lead:g}: must be below "
-                              f"{_join(prefix, 'max_lead')} = {self.max_lead:g}")
+            raise ConfigError(f"{join_key(prefix, 'min_lead')} = {self.min_lead:g}: must be below "
+                              f"{join_key(prefix, 'max_lead')} = {self.max_lead:g}")
 
 
 @dataclass(frozen=True)
@@ -465,246 +465,6 @@ class LoggingConfig:
 
 
 @dataclass(frozen=True)
-class CanConfig:
-    """The WAM over CAN (``runtime.robot: can``)."""
-
-    interface: str = setting(
-        "juggle_shm", "python-can interface of the bus: juggle_shm (the shared-memory bus "
-        "between the control and sim processes, software in the loop; `juggle run` creates "
-        "it), or the lab's adapter (socketcan, pcan, kvaser, ...; with runtime.world lab).",
-    )
-    channel: str = setting(
-        "juggle-sil", "python-can channel: the shared-memory bus's name, or the adapter's "
-        "(can0, PCAN_USBBUS1, ...).",
-    )
-    bitrate: int = setting(
-        1_000_000, "Bit rate [bit/s] (the WAM's bus runs at 1 Mbit/s; SocketCAN takes it from "
-        "`ip link` instead).", gt=0,
-    )
-    node: int = setting(0, "juggle_shm: the bus node of the control process (the host).", ge=0)
-    emulator_node: int = setting(
-        1, "juggle_shm: the bus node of the sim process's WAM emulator.", ge=0
-    )
-    velocity_limit: float = setting(
-        6.0, "Safety module velocity fault (VL2) set at startup [m/s] at the elbow and end "
-        "point (the warning VL1 is 0.9 of it). Barrett's samples use 1.5 m/s, but juggling "
-        "moves the end point at up to 4.6 m/s (p99 4.4 m/s in a 25 s live run) and a late "
-        "replan at 5.1 m/s: 6 m/s leaves that margin and still faults a runaway arm.", gt=0,
-    )
-    torque_limit: int = setting(
-        8000, "Safety module torque fault (TL2) set at startup [puck counts per motor] (the "
-        "warning TL1 is 0.9 of it; the pucks saturate at 8191).", gt=0, le=8191,
-    )
-    activate_timeout: float = setting(
-        60.0, "At startup, the control process waits this long for the operator's "
-        "Shift-activate on the pendant [s] (the sim process presses it in software in the "
-        "loop).", gt=0,
-    )
-    recv_spin: float = setting(
-        0.0003, "juggle_shm: a waiting receive of the control process polls without sleeping "
-        "this long, then sleeps 50 us between polls [s] (the bus's default; 0 sleeps from the "
-        "start: software in the loop on 2 cores, where the reply waits for the sim process "
-        "anyway).", ge=0, le=0.01,
-    )
-    heartbeat_timeout: float = setting(
-        0.2, "The WAM emulator's safety module idles the arm (heartbeat fault) when no "
-        "position request came for this long [s] of run time after the Shift-activate: the "
-        "robot's own watchdog when the control process dies (the real one is in Barrett's "
-        "firmware).", gt=0,
-    )
-
-    def validate(self, prefix: str) -> None:
-        if self.interface == "juggle_shm" and self.node == self.emulator_node:
-            raise ConfigError(f"{_join(prefix, 'node')} and {_join(prefix, 'emulator_node')} "
-                              f"must differ, both are {self.node}")
-
-    def bus_settings(self, node: int | None = None) -> dict:
-        """python-can keyword arguments of the bus (``node``: the juggle_shm node to open)."""
-        out: dict = {"interface": self.interface, "channel": self.channel,
-                     "bitrate": self.bitrate}
-        if self.interface == "juggle_shm":
-            out["node"] = self.node if node is None else node
-            out["spin"] = self.recv_spin
-        return out
-
-
-@dataclass(frozen=True)
-class NatNetConfig:
-    """OptiTrack Motive's NatNet stream (the mocap process's `natnet` source; in simulation the
-    sim process serves it on 127.0.0.1)."""
-
-    server: str = setting("127.0.0.1", "Motive's IPv4 address (the NatNet server).")
-    local: str = setting(
-        "127.0.0.1", "This machine's address on Motive's network (the interface the sockets "
-        "bind to and the multicast group is joined on).",
-    )
-    command_port: int = setting(
-        1510, "Motive's command port (NatNet default 1510; 0 lets the simulated cameras take "
-        "any free port, for tests that connect to them directly).", ge=0, le=65535,
-    )
-    data_port: int = setting(
-        1511, "The port frames arrive on (NatNet default 1511; 0: any free port, unicast "
-        "only).", ge=0, le=65535,
-    )
-    multicast: bool = setting(False, "Join the multicast group (Motive's Transmission Type "
-                              "multicast), else unicast.")
-    group: str = setting("239.255.42.99", "NatNet's multicast group (Motive's default).")
-    version: str = setting(
-        "3.0", "NatNet version to decode with until the server's SERVERINFO says its own "
-        "(the lab's captures are 3.0).",
-    )
-    source: str = setting(
-        "unlabeled", "Which markers are the balls: unlabeled (the labeled list's loose "
-        "markers, model 0: where Motive puts them), labeled (all labeled markers), other (the "
-        "legacy other-markers list).", choices=("unlabeled", "labeled", "other"),
-    )
-    up_axis: str = setting("y", "Motive's up axis (y: Motive's default; z).",
-                           choices=("y", "z"))
-    yaw_deg: float = setting(0.0, "Capture-to-world yaw about the world's up axis [deg].")
-    offset: tuple[float, ...] = setting(
-        (0.0, 0.0, 0.0), "Capture-to-world offset [m], after the axes and the yaw.", length=3
-    )
-    connect_timeout: float = setting(
-        30.0, "The mocap process waits this long for Motive's SERVERINFO [s].", gt=0
-    )
-
-    def validate(self, prefix: str) -> None:
-        from juggle.errors import JuggleError
-        from juggle.hardware.natnet.protocol import Version
-
-        try:
-            Version.parse(self.version)
-        except JuggleError as exc:
-            raise ConfigError(f"{_join(prefix, 'version')} = {self.version!r}: {exc}") from None
-
-
-@dataclass(frozen=True)
-class RuntimeConfig:
-    """The live system of `juggle run`: processes, watchdogs and safe stop."""
-
-    world: str = setting(
-        "sim", "What the robot and the cameras are: sim (the sim process runs the MuJoCo "
-        "world: the balls, the scripted partner and the simulated WAM or, with robot can, its "
-        "WAM emulator on the juggle_shm bus; with mocap_source natnet its simulated cameras "
-        "serve NatNet on 127.0.0.1) or lab (no sim process: the real WAM on the CAN adapter "
-        "of the can section and Motive's NatNet stream of the natnet section; needs robot can "
-        "and mocap_source natnet; there is no ground truth).",
-        choices=("sim", "lab"),
-    )
-    mocap_source: str = setting(
-        "sim", "Where the mocap process gets frames: sim (the simulated cameras of the sim "
-        "process, through a slot), natnet (a NatNet stream: Motive in the lab; in simulation "
-        "the sim process serves the simulated cameras as NatNet on 127.0.0.1).",
-        choices=("sim", "natnet"),
-    )
-    robot: str = setting(
-        "sim", "The robot backend of the control process: sim (the simulated WAM of the sim "
-        "process, over shared-memory slots) or can (the WAM over CAN, see the can section: "
-        "software in the loop with the sim process's WAM emulator, or the lab's WAM with "
-        "world lab).",
-        choices=("sim", "can"),
-    )
-    sim_cpu: int = setting(0, "CPU of the sim process (-1: any; world lab has none).",
-                           ge=-1)
-    mocap_cpu: int = setting(0, "CPU of the mocap process (-1: any).", ge=-1)
-    tracking_cpu: int = setting(0, "CPU of the tracking process (-1: any).", ge=-1)
-    planning_cpu: int = setting(1, "CPU of the planning process (-1: any).", ge=-1)
-    control_cpu: int = setting(1, "CPU of the control process (-1: any).", ge=-1)
-    logger_cpu: int = setting(0, "CPU of the logger process (-1: any).", ge=-1)
-    control_priority: int = setting(
-        80, "SCHED_FIFO priority of the control process (0: the normal scheduler). Without "
-        "the privilege the process runs normally, with a warning.", ge=0, le=99,
-    )
-    sim_priority: int = setting(
-        70, "SCHED_FIFO priority of the sim process, the simulated robot (0: normal).",
-        ge=0, le=99,
-    )
-    lock_memory: bool = setting(
-        True, "Lock the memory of the control and sim processes (mlockall) where permitted."
-    )
-    watchdog_periods: int = setting(
-        50, "A process that has not beaten for this many of its periods is stalled: the run "
-        "stops safely (periods: sim 1 ms, control 1/control.rate_hz, mocap 1/mocap.rate_hz, "
-        "tracking 1/mocap.rate_hz, planning 50 ms (it beats per poll and per SQP iteration; "
-        "one iteration has taken over 1 s here), "
-        "logger 20 ms) ...", ge=2,
-    )
-    watchdog_min: float = setting(
-        0.25, "... but never sooner than after this long [s] (this VM stalls for tens of "
-        "ms when both cores are busy).", gt=0,
-    )
-    start_timeout: float = setting(
-        120.0, "The processes must all be ready this long after their start [s].", gt=0
-    )
-    stop_timeout: float = setting(
-        5.0, "The arm must reach idle this long after a safe stop is ordered [s]; then the "
-        "processes are stopped anyway.", gt=0,
-    )
-    join_timeout: float = setting(
-        5.0, "A process that has not exited this long after the shutdown is killed [s].", gt=0
-    )
-    robot_watchdog: float = setting(
-        0.05, "The simulated WAM idles the arm (zero torque) when its newest command is older "
-        "than this [s], as the real WAM's safety module does.", gt=0,
-    )
-    planner_silence: float = setting(
-        1.5, "The control process holds the last setpoint when the planning process has not "
-        "beaten for this long [s] ...", gt=0,
-    )
-    planner_timeout: float = setting(
-        3.0, "... and stops the arm safely after this long [s] (keep it above the "
-        "supervisor's planning stall limit, so that the fault names the planner).", gt=0
-    )
-    invalid_frames: int = setting(
-        100, "This many mocap frames in a row with non-finite markers are a fault of the mocap "
-        "stream: the run stops safely (single bad frames are rejected and counted).", ge=1,
-    )
-    plan_late_max: float = setting(
-        0.1, "A live plan ready later than this after its start time is withdrawn (the arm "
-        "would jump onto it); the current plan stays [s].", ge=0,
-    )
-    plan_jump_max: float = setting(
-        20.0, "... and one ready after its start time only if switching to it steps the "
-        "controller's PD torque by at most this on every joint, kp |dq| + kd |dqd| against "
-        "the current plan [N m] (a plan 0.1 s late stepped J1 by 90 N m and the WAM's "
-        "safety module faulted on the torque).", gt=0,
-    )
-    plan_latency_max: float = setting(
-        0.55, "Live plans start after the measured solve time (p75 of the last 20 successful "
-        "solves, times 1.3, kept apart for new catches and for warm replans; at least "
-        "planner.latency), at most this long after the prediction [s]. Only a slow machine "
-        "reaches it: on the 2-core VM cold solves take 0.4-0.6 s, and 0.35 withdrew most new "
-        "catches as late (33 % of the throws returned in a 25 s run, 60 % with 0.55).", gt=0,
-    )
-    ring_seconds: float = setting(
-        8.0, "Each ring channel holds this long of its stream [s] (a logger stalled for less "
-        "loses nothing).", gt=0,
-    )
-    dashboard_hz: float = setting(4.0, "Refresh rate of the dashboard [Hz].", gt=0, le=30)
-    status_every: float = setting(
-        2.0, "`--headless`: seconds between status lines [s].", gt=0
-    )
-    inject: str = setting(
-        "", "Fault injection for tests: mocap_nan (the mocap stream turns to NaN), "
-        "planner_error (the planner raises), or empty (none).",
-        choices=("", "mocap_nan", "planner_error"),
-    )
-    inject_at: float = setting(2.0, "Run time of the injected fault [s].", ge=0)
-
-    def validate(self, prefix: str) -> None:
-        if self.world != "lab":
-            return
-        world = f"{_join(prefix, 'world')} = 'lab'"
-        if self.robot != "can":
-            raise ConfigError(f"{_join(prefix, 'robot')} = {self.robot!r}: {world} needs "
-                              f"can (the lab's WAM over CAN; no sim process simulates it)")
-        if self.mocap_source != "natnet":
-            raise ConfigError(f"{_join(prefix, 'mocap_source')} = {self.mocap_source!r}: "
-                              f"{world} needs natnet (Motive's stream; no sim process "
-                              f"simulates the cameras)")
-
-
-@dataclass(frozen=True)
 class Config:
     """The whole configuration."""
 
@@ -730,8 +490,9 @@ class Config:
         rt, c = self.runtime, self.can
         if rt.world == "sim" and rt.robot == "can" and c.interface != "juggle_shm":
             raise ConfigError(
-                f"{_join(prefix, 'can.interface')} = {c.interface!r}: with "
-                f"{_join(prefix, 'runtime.world')} = 'sim' and {_join(prefix, 'runtime.robot')} "
-                f"= 'can' the WAM is the sim process's emulator, which answers only on "
-                f"juggle_shm; for the lab's adapter set runtime.world: lab"
+                f"{join_key(prefix, 'can.interface')} = {c.interface!r}: with "
+                f"{join_key(prefix, 'runtime.world')} = 'sim' and "
+                f"{join_key(prefix, 'runtime.robot')} = 'can' the WAM is the sim process's "
+                f"emulator, which answers only on juggle_shm; for the lab's adapter set "
+                f"runtime.world: lab"
             )

@@ -76,6 +76,19 @@ def wait_live(proc: subprocess.Popen, log_dir: Path, timeout: float = 400.0) -> 
     return LiveRun(code, out, err, run_dir_of(out))
 
 
+def wait_running(proc: subprocess.Popen, log_dir: Path, seconds: float = 2.0) -> None:
+    """Wait until the run's status lines report ``seconds`` of run time (or it ended early:
+    the caller's assertions say why)."""
+    out = log_dir / "stdout.txt"
+
+    def running():
+        for line in out.read_text().splitlines():
+            if line.startswith("t=") and float(line[2:].split("s")[0]) >= seconds:
+                return True
+        return proc.poll() is not None
+    wait_for(running, 300, f"the run to be {seconds:g} s in")
+
+
 def wait_for(predicate, timeout: float, what: str, poll: float = 0.1):
     """Poll ``predicate`` until it returns a truthy value (returned) or fail naming ``what``."""
     deadline = time.monotonic() + timeout

@@ -29,7 +29,7 @@ from juggle.runtime.supervisor import (
     process_names,
 )
 from tests.cli.test_main import juggle
-from tests.runtime.conftest import start_live, wait_for, wait_live
+from tests.runtime.conftest import start_live, wait_for, wait_live, wait_running
 
 LAB_FILE = REPO_ROOT / "config" / "lab.yaml"
 LAB = load_config(LAB_FILE)
@@ -245,14 +245,7 @@ def test_the_supervisors_death_in_the_lab_safe_stops_the_wam(tmp_path):
     from juggle.hardware.wam.safety import SafetyMode
 
     with _play_lab(tmp_path, None) as (proc, emu, _cfg):
-        out = tmp_path / "stdout.txt"
-
-        def running_for_2s():
-            for line in out.read_text().splitlines():
-                if line.startswith("t=") and float(line[2:].split("s")[0]) >= 2.0:
-                    return True
-            return proc.poll() is not None
-        wait_for(running_for_2s, 300, "the run to be 2 s in")
+        wait_running(proc, tmp_path)
         assert proc.poll() is None and emu.mode == SafetyMode.ACTIVE
         proc.kill()  # SIGKILL: no stop order, no cleanup
         proc.wait()

@@ -20,7 +20,7 @@ from juggle.config import load_config
 from juggle.config.loader import REPO_ROOT
 from juggle.runtime.logfiles import load_run
 from juggle.runtime.records import PROCESSES
-from tests.runtime.conftest import run_dir_of, start_live, wait_for, wait_live
+from tests.runtime.conftest import run_dir_of, start_live, wait_live, wait_running
 
 CFG = load_config(REPO_ROOT / "config/sim.yaml")
 TAU_MAX = np.asarray(CFG.robot.limits.tau_max)
@@ -74,14 +74,7 @@ def test_clean_run_catches_and_exits_zero(live_run):
 
 def _start_and_wait(tmp_path, *extra):
     proc = start_live(tmp_path, *extra, duration=None)
-    out = tmp_path / "stdout.txt"
-
-    def running_for_2s():
-        for line in out.read_text().splitlines():
-            if line.startswith("t=") and float(line[2:].split("s")[0]) >= 2.0:
-                return True
-        return proc.poll() is not None  # ended early: the assertions below say why
-    wait_for(running_for_2s, 300, "the run to be 2 s in")
+    wait_running(proc, tmp_path)
     return proc
 
 

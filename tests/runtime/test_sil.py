@@ -23,7 +23,7 @@ from juggle.runtime.logfiles import load_run
 from juggle.runtime.robot_link import CanRobotLink
 from juggle.sim.wam_arm import WorldArm
 from juggle.sim.world import World
-from tests.runtime.conftest import start_live, wait_for, wait_live
+from tests.runtime.conftest import start_live, wait_for, wait_live, wait_running
 from tests.runtime.test_live import _faulted, _pid
 
 SIL = load_config(REPO_ROOT / "config/sil.yaml")
@@ -255,14 +255,7 @@ def test_a_sil_session_catches_and_throws_balls(tmp_path):
 
 def test_sil_kill_9_of_control_leaves_the_emulator_heartbeat_to_idle_the_arm(tmp_path):
     proc = start_live(tmp_path, _channel(), duration=None, config="config/sil.yaml")
-    out = tmp_path / "stdout.txt"
-
-    def running_for_2s():
-        for line in out.read_text().splitlines():
-            if line.startswith("t=") and float(line[2:].split("s")[0]) >= 2.0:
-                return True
-        return proc.poll() is not None
-    wait_for(running_for_2s, 300, "the run to be 2 s in")
+    wait_running(proc, tmp_path)
     os.kill(_pid(tmp_path, "control"), signal.SIGKILL)
     run = _faulted(wait_live(proc, tmp_path), "control", "died (killed by SIGKILL)")
     assert "robot_watchdog" in [n["kind"] for n in run.notes()]
