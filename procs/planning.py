@@ -41,6 +41,8 @@ def run(node: Node) -> None:
     # (from the plans that succeeded: a failed solve takes no effect, and its time is often
     # the iteration cap's)
     cold = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max, quantile=75, margin=1.3)
+    kp, kd = np.asarray(cfg.control.kp), np.asarray(cfg.control.kd)
+    period = 1.0 / cfg.control.rate_hz  # a late plan reaches the arm at the next tick
     warm = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max, quantile=75, margin=1.3)
     balls = node.reader("balls")
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
@@ -83,7 +85,8 @@ def run(node: Node) -> None:
         d["decision"] = DECISIONS.index(decision.code)
         d["plan_seq"] = plan.seq
         traj = None if decision.plan is None else decision.plan.trajectory
-        if traj is not None and _too_late(online, traj, node.clock.now(), cfg):
+        if traj is not None and online.too_late(node.clock.now(), rt.plan_late_max,
+                                                rt.plan_jump_max, kp, kd, period):
             online.withdraw()  # the arm would jump onto it: keep the current plan
             d["decision"] = DECISIONS.index("late")
             traj = None
@@ -108,17 +111,3 @@ def run(node: Node) -> None:
                  solve_ms_p50=solves.percentile(50), solve_ms_p99=solves.percentile(99),
                  replan_hz=len(recent) / 5.0, mocap_to_plan_ms_p50=m2p.percentile(50))
         node.beat()
-
-
-def _too_late(online, traj, now: float, cfg) -> bool:
-    """A plan ready after its start time is taken only if it is less than
-    ``runtime.plan_late_max`` late and the controller's PD torque steps by at most
-    ``runtime.plan_jump_max`` when it switches to it (one control period from now)."""
-    late = now - traj.t_start
-    if late <= 0:
-        return False
-    if late > cfg.runtime.plan_late_max:
-        return True
-    t_switch = now + 1.0 / cfg.control.rate_hz
-    jump = online.setpoint_jump(t_switch, np.asarray(cfg.control.kp), np.asarray(cfg.control.kd))
-    return bool(np.max(jump) > cfg.runtime.plan_jump_max)

@@ -143,6 +143,22 @@ class OnlinePlanner:
         old = self._sample(self.schedule.before_newest_at(t), t)
         return np.asarray(kp) * np.abs(new[0] - old[0]) + np.asarray(kd) * np.abs(new[1] - old[1])
 
+    def too_late(self, now: float, late_max: float, jump_max: float, kp: np.ndarray,
+                 kd: np.ndarray, period: float) -> bool:
+        """Whether the newest plan, ready at ``now`` [s], is withdrawn as too late: it is ready
+        after its start time and either more than ``late_max`` [s] after it, or switching to
+        it one control ``period`` [s] from now steps the PD torque by more than ``jump_max``
+        [N m] on a joint (:meth:`setpoint_jump`). False without a plan."""
+        traj = self.trajectory
+        if traj is None or self._previous is None:
+            return False
+        late = now - traj.t_start
+        if late <= 0:
+            return False
+        if late > late_max:
+            return True
+        return bool(np.max(self.setpoint_jump(now + period, kp, kd)) > jump_max)
+
     def withdraw(self) -> None:
         """The newest plan did not reach the arm (the live system drops a plan that is ready
         too late): the plan before it is current again. Once per plan; counted."""

@@ -148,3 +148,21 @@ def test_setpoint_jump_is_zero_at_the_start_and_grows_with_lateness(planner):
     np.testing.assert_allclose(online.setpoint_jump(t0, kp, kd), 0.0, atol=1e-6)
     steps = [online.setpoint_jump(t0 + late, kp, kd).max() for late in (0.02, 0.1)]
     assert 0 < steps[0] < steps[1]
+
+
+def test_a_late_plan_is_withdrawn_when_too_late_or_when_it_steps_the_torque(planner):
+    kp, kd = np.array(CFG.control.kp), np.array(CFG.control.kd)
+    online = OnlinePlanner(planner, CFG)
+    online.update(0.0, _catch(0.7))
+    now = 1.0 / CFG.planner.rate_hz + 0.001
+    t0 = online.update(now, _catch(0.68, 0.05)).plan.trajectory.t_start
+    period = 0.002
+
+    def late(dt, late_max=0.1, jump_max=20.0):
+        return online.too_late(t0 + dt, late_max, jump_max, kp, kd, period)
+
+    assert not late(-0.01)  # ready before its start: it continues the current plan exactly
+    assert late(0.2)  # beyond late_max
+    step = online.setpoint_jump(t0 + 0.05 + period, kp, kd).max()
+    assert step > 0
+    assert late(0.05, jump_max=0.5 * step) and not late(0.05, jump_max=2.0 * step)
