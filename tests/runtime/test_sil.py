@@ -17,7 +17,7 @@ import pytest
 from juggle.config import load_config
 from juggle.config.loader import REPO_ROOT
 from juggle.control.command import Command, Mode
-from juggle.hardware.wam import EmulatorConfig, WamEmulator
+from juggle.hardware.wam import DriverConfig, EmulatorConfig, WamEmulator
 from juggle.model.robot import load_robot
 from juggle.runtime.logfiles import load_run
 from juggle.runtime.robot_link import CanRobotLink
@@ -87,7 +87,10 @@ def _pair(heartbeat_timeout: float, realtime_step: float | None):
     reports: list[tuple[str, bool]] = []
     clock = _Clock()
     cfg = SIL.can
-    link = CanRobotLink(cfg, clock, lambda m, f: reports.append((m, f)), bus=host_bus)
+    # positions within 50 ms, not the driver's 4 ms: the emulator is a thread of this process
+    # on a loaded machine, and a spurious missed cycle is not what these tests are about
+    link = CanRobotLink(cfg, clock, lambda m, f: reports.append((m, f)), bus=host_bus,
+                        driver_config=DriverConfig(position_timeout=0.05))
 
     def close():
         stop.set()
@@ -191,16 +194,20 @@ def test_a_missing_reply_or_a_bus_error_leads_the_controller_to_a_safe_stop(sil_
     assert reports and all(not fatal for _, fatal in reports)  # counted, not fatal
 
 
+def _fatal(reports: list[tuple[str, bool]]) -> list[str]:
+    return [m for m, fatal in reports if fatal]
+
+
 def test_can_link_reports_a_safety_stop_as_fatal(sil_pair):
     emu, link, clock, reports = sil_pair
     assert link.read() is not None
     emu.shift_idle()  # the operator: the safety module idles, positions still come
-    for k in range(60):  # the driver polls the safety module every 50 cycles
+    for k in range(200):  # the driver polls the safety module every 50 cycles
         clock.t = 0.01 * k
         assert link.read() is not None
-        if reports:
-            break
-    assert reports and reports[-1][1] is True and "safety" in reports[-1][0].lower()
+        if _fatal(reports):
+            break  # (a loaded machine may also report a missed cycle: not fatal)
+    assert _fatal(reports) and "safety" in _fatal(reports)[-1].lower()
     assert not link.driver.armed
     link.send(Command(t=1.0, tau=np.ones(4), mode=Mode.TRACK, reason=""))  # ignored: disarmed
 
@@ -210,13 +217,12 @@ def test_can_link_names_the_latched_fault_of_a_safety_stop(sil_pair):
     assert link.read() is not None
     with emu._lock:  # the velocity check of the next advance, as the module would see it
         emu.safety.fault("velocity")
-    for k in range(60):
+    for k in range(200):
         clock.t = 0.01 * k
         link.read()
-        if reports:
+        if _fatal(reports):
             break
-    assert reports and reports[-1][1] is True
-    assert reports[-1][0].endswith("; fault: velocity"), reports[-1][0]
+    assert _fatal(reports) and _fatal(reports)[-1].endswith("; fault: velocity"), reports
 
 
 def test_can_link_before_the_first_state_is_none_and_idles_without_shutdown(sil_pair):
