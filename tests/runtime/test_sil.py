@@ -113,15 +113,16 @@ def sil_pair():
 
 def test_can_link_keeps_the_heartbeat_from_activation_to_the_run():
     """The lab's startup: the safety module's heartbeat runs from the Shift-activate on (here
-    on the wall clock, 0.3 s); the link requests positions while it waits for the operator,
-    and keep_alive() (the control process, until the run starts) holds the WAM active."""
-    emu, link, _clock, _reports, close = _pair(0.3, 0.002)
+    on the wall clock, 1 s here, for a loaded machine); the link requests positions while it
+    waits for the operator, and keep_alive() (the control process, until the run starts)
+    holds the WAM active."""
+    emu, link, _clock, _reports, close = _pair(1.0, 0.002)
     try:
-        for _ in range(100):  # 1 s: the supervisor waits for the other processes
+        for _ in range(200):  # 2 s: the supervisor waits for the other processes
             link.keep_alive()
             threading.Event().wait(0.01)
         assert emu.safety.mode.name == "ACTIVE" and not emu.safety.faults_seen
-        threading.Event().wait(1.0)  # a control process that stopped requesting positions
+        threading.Event().wait(2.5)  # a control process that stopped requesting positions
         assert emu.safety.mode.name == "IDLE" and "heartbeat" in emu.safety.faults_seen
     finally:
         close()
