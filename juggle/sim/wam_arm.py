@@ -45,8 +45,15 @@ class WorldArm:
         """Nothing: the world's owner steps the physics."""
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.joint_state_ago(0.0)
+
+    def joint_state_ago(self, age: float) -> tuple[np.ndarray, np.ndarray]:
+        """The joints ``age`` [s] before the clock's present (a request sent that long ago,
+        served now), extrapolated from the world's time by at most ``max_lead``: otherwise
+        the driver, which stamps a state at its request, sees the serving delay's jitter as
+        speed (a 3.5 ms late serve read 8.4 rad/s where the arm moved at 6)."""
         q, qd = self.world.joint_state()
-        lead = min(max(self.lag(), 0.0), self.max_lead)
+        lead = min(max(self.lag() - age, 0.0), self.max_lead)
         return q + qd * lead, qd
 
     def set_state(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:

@@ -58,6 +58,23 @@ def test_world_arm_applies_torques_and_reads_the_world():
     np.testing.assert_allclose(arm.joint_state()[1], 0.0)
 
 
+def test_world_arm_reads_the_encoders_when_the_request_was_sent():
+    """A request served late is answered with the joints at its send time: the world's state
+    extrapolated by the clock's lead minus the request's age (at most max_lead)."""
+    world = World(SIL, load_robot(SIL.robot.model or None), 0, False, np.random.default_rng(0))
+    arm = WorldArm(world)
+    qd = np.array([1.0, -2.0, 0.5, 3.0])
+    arm.set_state(np.array(SIL.robot.rest_q), qd)
+    now = {"t": world.time + 0.004}  # the world is 4 ms behind the clock
+    arm.clock = lambda: now["t"]
+    q0 = np.array(SIL.robot.rest_q)
+    np.testing.assert_allclose(arm.joint_state()[0], q0 + 0.004 * qd)
+    np.testing.assert_allclose(arm.joint_state_ago(0.003)[0], q0 + 0.001 * qd)
+    np.testing.assert_allclose(arm.joint_state_ago(0.01)[0], q0)  # never before the world
+    now["t"] = world.time + 0.02  # a stall: extrapolated by max_lead at most
+    np.testing.assert_allclose(arm.joint_state()[0], q0 + arm.max_lead * qd)
+
+
 class _Clock:
     def __init__(self) -> None:
         self.t = 0.0

@@ -114,15 +114,24 @@ class WamEmulator:
                 targets = [p for p in self.pucks if p.in_group(req.to)]
             else:
                 targets = [p for p in self.pucks if p.node == req.to]
-            out = [r for p in targets if (r := self._puck_request(p, req)) is not None]
+            q = self._encoders(msg) if targets else np.zeros(4)
+            out = [r for p in targets if (r := self._puck_request(p, req, q)) is not None]
             if req.to == ids.SAFETY_MODULE and (r := self._safety_request(req)) is not None:
                 out.append(r)
             if isinstance(req, pr.PackedTorques) and targets:
                 self._torque_changed()
             return [f.to_message() for f in out]
 
-    def _puck_request(self, puck: EmulatedPuck, req) -> pr.Frame | None:
-        q, _ = self.arm.joint_state()
+    def _encoders(self, msg: can.Message) -> np.ndarray:
+        """The joint angles the encoders read when ``msg`` reached the pucks: when it was sent
+        (a real bus delivers a frame within microseconds), for an arm backend that can look
+        back (``joint_state_ago(age)``: the sim's world, served later than the send)."""
+        ago = getattr(self.arm, "joint_state_ago", None)
+        if ago is None or not msg.timestamp:
+            return self.arm.joint_state()[0]
+        return ago(max(0.0, time.time() - msg.timestamp))[0]
+
+    def _puck_request(self, puck: EmulatedPuck, req, q: np.ndarray) -> pr.Frame | None:
         if isinstance(req, pr.PackedTorques):
             puck.take_torque(req)
         elif isinstance(req, pr.SetRequest):
