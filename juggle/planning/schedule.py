@@ -78,10 +78,6 @@ class PlanSchedule(Generic[T]):
             if first:
                 self._items = self._items[first:]
 
-    @property
-    def newest(self) -> T | None:
-        return self._items[-1] if self._items else None
-
     def __len__(self) -> int:
         return len(self._items)
 

@@ -126,7 +126,8 @@ class CanRobotLink:
 
     def keep_alive(self) -> None:
         """Request the positions once (the safety module's heartbeat) before the run; a missed
-        reply is only counted (:attr:`missed_before_run`)."""
+        reply is only counted (:attr:`missed_before_run`, the control process's status stat
+        ``can_missed_before_run``)."""
         from juggle.hardware.wam import CanBusError, ReplyTimeoutError
 
         try:
