@@ -23,7 +23,7 @@ from juggle.errors import JuggleError
 from juggle.model.robot import load_robot
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
-from juggle.planning.verify import HARD
+from juggle.planning.verify import HARD, TASK_UNITS
 from juggle.tracking.ballistics import GRAVITY
 
 
@@ -138,11 +138,9 @@ def _print(info: dict, problem: CatchThrowProblem) -> None:
     console.print(t)
     if "dense_check" in info:
         d = Table("constraint", "worst excess (<= 0: holds)", title="dense check, 2 ms samples")
-        units = {"catch_position": "m", "catch_velocity": "m/s", "catch_acceleration": "m/s^2",
-                 "release_acceleration": "m/s^2", "release_target": "m", "carry": "m/s^2",
-                 "cone": "rad", "rest": "rad, rad/s"}
         for k, v in info["dense_check"].items():
-            val = f"{100 * v:+.2f} % of the limit" if k in HARD else f"{v:+.2e} {units[k]}"
+            val = (f"{100 * v:+.2f} % of the limit" if k in HARD
+                   else f"{v:+.2e} {TASK_UNITS.get(k, '')}")
             d.add_row(k, escape(val))
         console.print(d)
     if "ipopt" in info:

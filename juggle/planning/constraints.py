@@ -120,6 +120,19 @@ class TaskRows:
         out[rows.torque] = np.repeat(self.knots, NJ)
         return out
 
+    def row_knots(self) -> list[np.ndarray]:
+        """For each row, the grid knots whose states it depends on."""
+        s, rows = self.shape, self.rows
+        out: list[np.ndarray] = [np.array([s.k_catch])] * (rows.align.stop - rows.catch.start)
+        out += [np.array([k]) for k in s.carry_knots]
+        out += [np.array([s.k_release])] * (rows.release.stop - rows.release.start)
+        for k in s.cone_knots:
+            out += [np.array([s.k_release, k])] * self.n_facets
+        for kk in self.knots:
+            out += [np.array([kk])] * NJ
+        assert len(out) == self.n_rows
+        return out
+
     def bounds(self, problem: CatchThrowProblem) -> tuple[np.ndarray, np.ndarray]:
         """Row bounds lo, hi; equality rows are written as ``c = 0`` (targets inside c)."""
         st, rows = self.settings, self.rows

@@ -25,6 +25,7 @@ from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows
 from juggle.planning.grid import TimeGrid, make_grid
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings, problem_error
+from juggle.planning.spline import SplineMap
 from juggle.planning.sqp import CONVERGED, FAILED, ITERATION_CAP, SolveStats, SQPSolver
 from juggle.planning.trajectory import NJ, NS, JointTrajectory
 from juggle.planning.transcription import Transcription
@@ -126,7 +127,10 @@ class Planner:
                                     f"{miss:.3f} m of it)", start)
             u0 = self.fit_jerks(problem, grid, self.initial_states(problem, grid, q_catch))
             cap, is_warm = self.settings.max_iterations, False
-        res = self.solver.solve(problem, grid, u0, cap, lam0=lam0, warm=is_warm)
+        sm = SplineMap(grid, self.settings.jerk_weight)
+        c0 = sm.from_states(JerkMap(grid, self.settings.jerk_weight).states(
+            problem.start_state, u0))
+        res = self.solver.solve(problem, grid, c0, cap, lam0=lam0, warm=is_warm)
         stats = res.stats
         if stats.status == FAILED or not np.all(np.isfinite(res.states)):
             return self._failed(problem, grid, stats.message or "no finite solution", start,

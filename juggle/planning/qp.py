@@ -1,34 +1,37 @@
-"""The SQP's quadratic subproblem in the jerk steps, solved by OSQP on a fixed sparsity pattern.
+"""The SQP's quadratic subproblem in the control-point steps, solved by OSQP on a fixed pattern.
 
-For a step ``du`` (N * 4,) of the jerks the QP is::
+For a step ``dc`` (n,) of the free control points (:mod:`juggle.planning.spline`; n = 4 (N - 3))
+the QP is::
 
-    min  du^T R du / 2 + g^T du                          R: Lagrangian Hessian (convexified)
-    s.t. s_N + T_N du = rest                              final rows (12)
-         lo_s <= s_k + T_k du <= hi_s,  k = 1 .. N - 1    joint position, speed, acceleration
-         lo_b <= b_k + W_k du <= hi_b, k = 1 .. N - 1     position and speed between knots
-         lo_u <= u + du <= hi_u                            jerk limits
-         lo <= c + J du <= hi                              nonlinear rows, linearised
+    min  dc^T R dc / 2 + g^T dc                      R: Lagrangian Hessian (convexified)
+    s.t. lo_s <= s_k + S_k dc <= hi_s,  k = 1 .. N - 1   joint position, speed, acceleration
+         lo_b <= b_k + W_k dc <= hi_b,  k = 1 .. N - 1   position and speed between knots
+         lo_u <= u_k + D_k dc <= hi_u,  k = 0 .. N - 1   jerk limits
+         lo <= c + J dc <= hi                           nonlinear rows, linearised
 
-The rows ``b_k`` are the inner Bernstein control points of each joint's position cubic and speed
-quadratic (:mod:`juggle.planning.hull`): by the convex-hull property, bounding them as well
-keeps position and speed within their limits over the whole interval, not only at the knots
-(the acceleration is linear between knots, the knots bound it). In *elastic* mode the nonlinear
-rows get slacks ``c + J du + p - n``, ``p, n >= 0``, priced at ``mu (p + n)``, so that the QP
-is feasible even where the linearisation is not.
+The start and end states are not rows: they fix the first and last three control points.
+Every row has a few nonzeros (a knot's state depends on three control points per joint, a
+jerk on four) and R is banded outside the kinematic window (the control points the nonlinear
+rows depend on), so OSQP's factorisations are small: one update and polish take about a
+quarter of the time of the condensed jerk QP (:mod:`juggle.planning.qp_dense`).
 
-Structure: T_k has a nonzero for every jerk before knot k of the same joint; a nonlinear row
-depending on knot k has one for every jerk before k. That pattern depends on the grid shape
-only: it is built once, the OSQP workspace is set up once, and every later solve only updates
-values (``update(Px=, Ax=, q=, l=, u=)``) and warm starts. Variables are scaled by the cost
-Hessian's diagonal and rows by their typical magnitudes, so that the QP is O(1) for OSQP
-(unscaled, OSQP reports this kind of QP infeasible: ``shared/reference/runtime-notes.md``).
+**How OSQP solves it.** Measured on the planner's QPs (``BENCHMARKS.md``, planner): ADMM does
+not converge on them (about 20,000 iterations at the best fixed rho: the Hessian's condition
+number in these variables is about 1e9 after Jacobi scaling), but OSQP's *polish* solves the QP
+exactly once the active set is right, and the active set of the previous QP (the previous SQP
+iteration, or the previous plan in a replan) is nearly always right or one polish away. A
+solve therefore runs OSQP as an active-set method: from the previous solution (multipliers and
+step), one ADMM iteration and a polish, repeated from each returned point while it is not the
+QP's solution. A result is *exact* only if it satisfies the QP's optimality conditions,
+stationarity included (:func:`kkt_error`); without a warm start, or when the rounds do not
+reach it, the SQP solves the condensed QP instead (:mod:`juggle.planning.qp_dense`), whose ADMM
+finds an active set, and hands its multipliers back here (:meth:`SplineQP.set_warm`).
 
-OSQP's ADMM converges slowly on this small, dense, ill-conditioned QP (the constraint
-curvature spans many decades), but its *polishing* step solves the QP exactly once the active
-set is known. So a solve first tries the warm path: from the last solution's multipliers, one
-ADMM iteration and a polish, repeated from each polished point (an active-set iteration
-driven through the polish); a result is accepted only if it satisfies the QP's optimality
-conditions (:func:`_kkt_ok`). Otherwise ADMM runs up to its iteration cap, and polishes.
+Scaling: the variables by the cost Hessian's diagonal (Jacobi), the rows by their typical
+magnitudes and then by their largest coefficient. Rows that bound a single free control
+point (next to the fixed ends several do: the states, Bernstein points and jerk there all
+move with it alone) are merged into one bound per control point: OSQP's polish on parallel
+active rows solves a singular system.
 """
 
 from __future__ import annotations
@@ -40,18 +43,18 @@ import osqp
 import scipy.sparse as sp
 
 from juggle.planning import hull
+from juggle.planning.spline import DEGREE, SplineMap
 from juggle.planning.trajectory import NJ, NS
 
-# solved, solved inaccurately, or stopped at the iteration cap (osqp 1.x status values)
-_USABLE = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
-           osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-_POLISH_ROUNDS = 8
-_FULL_RECOVERY = 0.02  # scaled violation of a limit row that one QP step must remove at once
+_INF = 1e30  # OSQP_INFTY
+FULL_RECOVERY = 0.02  # scaled violation of a limit row that one QP step must remove at once
+POLISH_ROUNDS = 6  # active-set rounds from the warm start
 _OSQP_SETTINGS = dict(
-    verbose=False, eps_abs=1e-4, eps_rel=1e-4, eps_prim_inf=1e-5, eps_dual_inf=1e-5,
-    max_iter=10000, polishing=True, polish_refine_iter=5, warm_starting=True,
-    adaptive_rho=True, check_termination=10, scaling=10, rho=0.1,
+    verbose=False, eps_abs=1e3, eps_rel=1e3, max_iter=1, check_termination=1,
+    polishing=True, polish_refine_iter=4, warm_starting=True, adaptive_rho=False,
+    scaling=0, rho=0.1, sigma=1e-6,
 )
+KKT_TOLERANCE = 1e-7  # scaled residuals of an exact solution (rows and gradients are O(1))
 
 
 @dataclass(frozen=True)
@@ -59,299 +62,437 @@ class QPResult:
     """One QP solve.
 
     Attributes:
-        ok: OSQP solved it (to its tolerance). status: OSQP's status text.
-        step: (N * 4,) jerk step [rad/s^3]. lam: (m,) multipliers of the nonlinear rows
-        (physical units: d cost / d row). lam_lin: multipliers of the final rows (12,).
-        slack: (m,) elastic slack p - n per nonlinear row (zeros when not elastic).
-        iterations: ADMM iterations. time: OSQP's run time [s].
+        ok: a step came back (exact or not). exact: it satisfies the optimality conditions.
+        status: how it was found. step: (n,) control point step [rad]. lam: (m,) multipliers
+        of the nonlinear rows (physical units: d cost / d row). lam_box: the largest
+        multiplier of any limit row (physical). slack: (m,) elastic slack p - n per nonlinear
+        row (zeros when not elastic). iterations: ADMM iterations. rounds: polishes.
+        time: OSQP's run time [s]. kkt: the optimality error of the step (scaled).
     """
 
     ok: bool
+    exact: bool
     status: str
     step: np.ndarray
     lam: np.ndarray
-    lam_lin: np.ndarray
+    lam_box: float
     slack: np.ndarray
     iterations: int
+    rounds: int
     time: float
+    kkt: float
 
 
-class CondensedQP:
+@dataclass(frozen=True)
+class QPData:
+    """The values of one QP (physical units; the solvers scale them).
+
+    Attributes:
+        hess: (n, n) convex Hessian, symmetric. grad: (n,) cost gradient. jac: (m, n)
+        nonlinear-row Jacobian over the free control points; c, lo, hi: (m,) their values and
+        bounds. states: (N + 1, 12) current knot states; state_lo, state_hi: (12,) limits.
+        jerks: (N, 4) current jerks; jerk_max: (4,).
+    """
+
+    hess: np.ndarray
+    grad: np.ndarray
+    jac: np.ndarray
+    c: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    states: np.ndarray
+    state_lo: np.ndarray
+    state_hi: np.ndarray
+    jerks: np.ndarray
+    jerk_max: np.ndarray
+
+
+def free_columns(n_intervals: int, first: int, count: int) -> np.ndarray:
+    """Column indices (for all joints, control-point major) of the free control points among
+    ``first .. first + count - 1``; the free ones are 3 .. N - 1, column ``4 (i - 3) + j``."""
+    idx = np.arange(first, first + count)
+    idx = idx[(idx >= DEGREE) & (idx < n_intervals)]
+    return (NJ * (idx[:, None] - DEGREE) + np.arange(NJ)[None, :]).ravel()
+
+
+def limit_bounds(data: QPData, h: np.ndarray, hull_bounds: tuple[np.ndarray, np.ndarray]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (lo, hi) on the steps of the limit rows, physical, in the row order of both QPs:
+    states at knots 1 .. N - 1 (12 each), Bernstein points there (12 each), jerks (4 per
+    interval)."""
+    inner = data.states[1:-1]
+    pts = hull.points(data.states, h)
+    hlo, hhi = hull_bounds
+    u = data.jerks.ravel()
+    jm = np.tile(data.jerk_max, data.jerks.shape[0])
+    lo = np.concatenate([(data.state_lo - inner).ravel(), (hlo - pts).ravel(), -jm - u])
+    hi = np.concatenate([(data.state_hi - inner).ravel(), (hhi - pts).ravel(), jm - u])
+    return lo, hi
+
+
+def recovery_bounds(lo: np.ndarray, hi: np.ndarray) -> None:
+    """In place, on scaled limit-row bounds: a limit that the current point violates by much
+    (a rough initial guess) must be met halfway by this step, not at once (the QP stays
+    feasible and the violation still vanishes); a small violation (below FULL_RECOVERY) is
+    removed at once."""
+    np.copyto(lo, np.maximum(0.5 * lo, FULL_RECOVERY), where=lo > FULL_RECOVERY)
+    np.copyto(hi, np.minimum(0.5 * hi, -FULL_RECOVERY), where=hi < -FULL_RECOVERY)
+
+
+class SplineQP:
     """The QP for one grid shape: fixed pattern, one OSQP workspace, values updated per solve.
 
     Args:
-        n_intervals: N. last_knot: (m,) for each nonlinear row the last knot it depends on.
+        n_intervals: N. row_knots: for each nonlinear row the grid knots it depends on.
         row_scale: (m,) typical magnitude of each nonlinear row. state_scale: (12,) typical
         magnitude of q, qd, qdd per joint. hull_bounds: (lo, hi), (12,) each, of the
         Bernstein rows; hull_scale: (12,) their magnitudes (:mod:`juggle.planning.hull`).
-        elastic: with slacks on the nonlinear rows.
+        jerk_scale: (4,) typical jerk. window: the first and last control point of the
+        kinematic window (where the Hessian may be dense).
     """
 
-    def __init__(self, n_intervals: int, last_knot: np.ndarray, row_scale: np.ndarray,
+    def __init__(self, n_intervals: int, row_knots: list[np.ndarray], row_scale: np.ndarray,
                  state_scale: np.ndarray, hull_bounds: tuple[np.ndarray, np.ndarray],
-                 hull_scale: np.ndarray, elastic: bool) -> None:
+                 hull_scale: np.ndarray, jerk_scale: np.ndarray,
+                 window: tuple[int, int]) -> None:
         self.n_intervals = n = n_intervals
-        self.n = nu = NJ * n
-        self.m_nl = m = last_knot.size
-        self.elastic = elastic
-        self.n_vars = nu + (2 * m if elastic else 0)
-        self.d = np.ones(nu)  # du = d * du~, set per grid (set_grid)
+        self.n = nv = NJ * (n - DEGREE)
+        self.m_nl = m = len(row_knots)
         self.row_scale = row_scale
-        self.state_scale = state_scale
-        self.hull_bounds = hull_bounds  # the Bernstein rows' bounds (12,) each (hull.py)
-        self.hull_scale = hull_scale
-        # rows: final (12) | states at knots 1..N-1 (12 each) | Bernstein points at knots
-        #       1..N-1 (12 each) | jerks (nu) | nonlinear (m)
-        #       | slack bounds (2m, elastic)
-        self.r_final = 0
-        self.r_state = NS
-        self.r_bulge = NS + NS * (n - 1)
-        self.r_jerk = self.r_bulge + hull.N_POINTS * NJ * (n - 1)
-        self.r_nl = self.r_jerk + nu
-        self.r_slack = self.r_nl + m
-        self.n_rows = self.r_slack + (2 * m if elastic else 0)
+        self.hull_bounds = hull_bounds
+        # rows: states at knots 1..N-1 (12 each) | Bernstein points there (12 each) |
+        #       jerks (4 per interval) | nonlinear (m)
+        self.r_bulge = NS * (n - 1)
+        self.r_jerk = 2 * NS * (n - 1)
+        self.r_nl = self.r_jerk + NJ * n
+        self.n_rows = self.r_nl + m
+        self._lin_scale = np.concatenate([np.tile(state_scale, n - 1),
+                                          np.tile(hull_scale, n - 1), np.tile(jerk_scale, n)])
         rows, cols = [], []
 
         def add(r: int, c: np.ndarray) -> None:
             rows.append(np.full(c.size, r))
             cols.append(c)
 
-        joint_cols = [NJ * np.arange(n) + j for j in range(NJ)]  # columns of joint j's jerks
-        for o in range(3):
-            for j in range(NJ):
-                add(self.r_final + NJ * o + j, joint_cols[j])
-        for k in range(1, n):
-            for o in range(3):
-                for j in range(NJ):
-                    add(self.r_state + NS * (k - 1) + NJ * o + j, joint_cols[j][:k])
-        for k in range(1, n):
-            for p in range(hull.N_POINTS):
-                for j in range(NJ):
-                    add(self.r_bulge + NS * (k - 1) + NJ * p + j, joint_cols[j][:k])
-        for i in range(nu):
-            add(self.r_jerk + i, np.array([i]))
-        for r in range(m):
-            c = np.arange(NJ * int(last_knot[r]))
-            if elastic:
-                c = np.concatenate([c, [nu + r, nu + m + r]])
-            add(self.r_nl + r, c)
-        if elastic:
-            for i in range(2 * m):
-                add(self.r_slack + i, np.array([nu + i]))
-        self._a_struct, self._a_r, self._a_c = _pattern(
-            np.concatenate(rows), np.concatenate(cols), (self.n_rows, self.n_vars))
-        iu, ju = np.triu_indices(nu)
-        p_rows, p_cols = iu, ju
-        if elastic:
-            extra = np.arange(nu, self.n_vars)
-            p_rows, p_cols = np.concatenate([iu, extra]), np.concatenate([ju, extra])
-        self._p_struct, self._p_r, self._p_c = _pattern(p_rows, p_cols,
-                                                        (self.n_vars, self.n_vars))
-        self.A = np.zeros((self.n_rows, self.n_vars))  # scaled values, dense
-        if elastic:
-            self.A[self.r_nl:self.r_slack, nu:nu + m] = np.eye(m)
-            self.A[self.r_nl:self.r_slack, nu + m:] = -np.eye(m)
-            self.A[self.r_slack:, nu:] = np.eye(2 * m)
-        self.A[self.r_jerk:self.r_nl, :nu] = np.eye(nu)
-        self._h = np.ones(n)
+        joint = range(NJ)
+        for block in (0, self.r_bulge):
+            for k in range(1, n):
+                ctrl = free_columns(n, k, 3).reshape(-1, NJ)  # (<= 3, 4)
+                for o in range(3):
+                    for j in joint:
+                        add(block + NS * (k - 1) + NJ * o + j, ctrl[:, j])
+        for k in range(n):
+            ctrl = free_columns(n, k, 4).reshape(-1, NJ)
+            for j in joint:
+                add(self.r_jerk + NJ * k + j, ctrl[:, j])
+        for r, knots in enumerate(row_knots):
+            add(self.r_nl + r,
+                np.unique(np.concatenate([free_columns(n, int(k), 3) for k in knots])))
+        a_rows, a_cols = np.concatenate(rows), np.concatenate(cols)
+        self._a_struct, self._a_r, self._a_c = _pattern(a_rows, a_cols, (self.n_rows, nv))
+        # the Hessian: the cost's band (a control point and its three neighbours, per joint),
+        # and every pair inside the kinematic window
+        ci = np.repeat(np.arange(DEGREE, n), NJ)
+        ji = np.tile(np.arange(NJ), n - DEGREE)
+        w0, w1 = window
+        inside = (ci >= w0) & (ci <= w1)
+        keep = (((np.abs(ci[:, None] - ci[None, :]) <= DEGREE) & (ji[:, None] == ji[None, :]))
+                | (inside[:, None] & inside[None, :]))
+        self.hessian_mask = keep
+        iu, ju = np.nonzero(np.triu(keep))
+        self._p_struct, self._p_r, self._p_c = _pattern(iu, ju, (nv, nv))
+        self._p_diag = self._p_r == self._p_c
+        self._lin = self._a_r < self.r_nl
+        self._nl = ~self._lin
+        self._nl_r = self._a_r[self._nl] - self.r_nl
+        self._nl_c = self._a_c[self._nl]
+        self._ax = np.zeros(self._a_r.size)
+        self._a_mat = sp.csc_matrix((self._ax.copy(), self._a_struct.indices,
+                                     self._a_struct.indptr), shape=self._a_struct.shape)
+        self._p_mat = sp.csc_matrix((np.zeros(self._p_r.size), self._p_struct.indices,
+                                     self._p_struct.indptr), shape=self._p_struct.shape)
+        self._single_sorted = np.zeros(0, dtype=int)
+        self._single_groups = np.zeros(0, dtype=int)
+        self._single_coef = np.zeros(self.r_nl)
+        self._lin_zero = np.zeros(self.r_nl, dtype=bool)
+        self._lin_equil = np.ones(self.r_nl)
         self._solver: osqp.OSQP | None = None
+        self.d = np.ones(nv)
+        self._h = np.ones(n)
+        self._lam_rows: np.ndarray | None = None  # physical multipliers of the last solve
+        self._x_prev: np.ndarray | None = None  # its scaled step
         self._last_px: np.ndarray | None = None
         self._last_ax: np.ndarray | None = None
-        self._x: np.ndarray | None = None
-        self._y: np.ndarray | None = None
+        self.last_scaled: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ values
-    def set_grid(self, g: np.ndarray, h: np.ndarray, hess_diag: np.ndarray | None = None) -> None:
-        """Linear rows from the jerk responses ``g`` (3, N + 1, N) of :class:`JerkMap`, and the
-        variable scaling: with the cost Hessian's diagonal ``hess_diag`` (N * 4,), Jacobi
-        scaling (each scaled jerk has unit curvature in the cost, which cut ADMM's iterations
-        and the SQP's on the random instances); without it, 1 / h^3 per interval (``h``: (N,)
-        interval lengths [s]; a scaled jerk step then moves its interval's end position by
-        O(1)). Unscaled, OSQP reports this kind of QP infeasible (runtime notes)."""
-        self.d = np.repeat(1.0 / h**3, NJ)
-        if hess_diag is not None:
-            self.d = 1.0 / np.sqrt(hess_diag)
-        n, d = self.n_intervals, self.d
-        eye = np.eye(NJ)
-        # response of state (k, o, j) to jerk (i, j'): g[o, k, i] delta_jj'
-        full = np.einsum("oki,jl->kojil", g, eye).reshape((n + 1) * NS, n * NJ)
-        scale = np.tile(self.state_scale, n + 1)[:, None]
-        full = full / scale * d[None, :]
-        self.A[self.r_final:self.r_state, :self.n] = full[NS * n:]
-        self.A[self.r_state:self.r_bulge, :self.n] = full[NS:NS * n]
-        # inner Bernstein points of position and speed at knots 1 .. N - 1 (hull.py)
-        gb = np.einsum("kpo,oki->kpi", hull.weights(h), g[:, 1:n])  # (N - 1, 3, N)
-        bulge = np.einsum("kpi,jl->kpjil", gb, eye).reshape((n - 1) * NS, n * NJ)
-        hs = np.tile(self.hull_scale, n - 1)[:, None]
-        self.A[self.r_bulge:self.r_jerk, :self.n] = bulge / hs * d[None, :]
-        self._h = h
+    def set_grid(self, sm: SplineMap, hess_diag: np.ndarray) -> None:
+        """The linear rows on the grid of ``sm`` and the variable scaling from the cost
+        Hessian's diagonal ``hess_diag`` (n,) (Jacobi: each scaled control point has unit
+        curvature in the cost)."""
+        self.d = d = 1.0 / np.sqrt(hess_diag)
+        self._h = sm.grid.h
+        lin = self._lin
+        rl, cl = self._a_r[lin], self._a_c[lin]
+        ctrl = cl // NJ + DEGREE  # control point of each entry
+        out = np.zeros(rl.size)
+        # state rows: knot k (1..N-1), order o, joint j: state_basis[k, o, ctrl - k]
+        st = rl < self.r_bulge
+        k = rl[st] // NS + 1
+        out[st] = sm.state_basis[k, (rl[st] % NS) // NJ, ctrl[st] - k]
+        # Bernstein rows: point p at knot k, weights of (q, qd, qdd) from hull.weights
+        bu = (rl >= self.r_bulge) & (rl < self.r_jerk)
+        rb = rl[bu] - self.r_bulge
+        k = rb // NS + 1
+        w = hull.weights(sm.grid.h)  # (N - 1, point, order)
+        basis = sm.state_basis[k, :, ctrl[bu] - k]  # (entries, order)
+        out[bu] = np.einsum("eo,eo->e", w[k - 1, (rb % NS) // NJ], basis)
+        # jerk rows: interval k, joint j: jerk_basis[k, ctrl - k]
+        je = rl >= self.r_jerk
+        k = (rl[je] - self.r_jerk) // NJ
+        out[je] = sm.jerk_basis[k, ctrl[je] - k]
+        out = out / self._lin_scale[rl] * d[cl]
+        # coefficients that vanish on every grid (the Bernstein point next to a clamped end
+        # does not move with the control point beyond it) are zeros, not round-off
+        for block in (st, bu, je):
+            typical = float(np.median(np.abs(out[block])))
+            out[block & (np.abs(out) <= 1e-9 * typical)] = 0.0
+        norm = np.zeros(self.r_nl)
+        np.maximum.at(norm, rl, np.abs(out))
+        self._lin_zero = norm == 0.0  # a row no step can change: freed in every solve
+        norm[self._lin_zero] = 1.0
+        self._lin_equil = norm  # row equilibration: each row's largest coefficient becomes 1
+        out = out / norm[rl]
+        # rows with a single nonzero coefficient: merged into one bound per control point
+        # (the first row of each group carries it, the others are freed)
+        nz = out != 0.0
+        counts = np.bincount(rl[nz], minlength=self.r_nl)
+        single_entry = nz & (counts[rl] == 1)
+        srows, scols = rl[single_entry], cl[single_entry]
+        order = np.lexsort((srows, scols))
+        self._single_sorted = srows[order]
+        self._single_groups = np.unique(scols[order], return_index=True)[1]
+        self._single_coef = np.zeros(self.r_nl)
+        self._single_coef[srows] = out[single_entry]
+        self._ax[lin] = out
+        self._lin_row_scale = self._lin_scale * self._lin_equil
+
+    @property
+    def warm(self) -> bool:
+        """Whether a previous solution is there to start the active set from."""
+        return self._lam_rows is not None
+
+    def set_warm(self, lam_rows: np.ndarray, step: np.ndarray | None = None) -> None:
+        """Start the next solve from these physical multipliers (n_rows,), in this QP's row
+        order, and, if given, this control point step (n,) [rad] (the dense QP's solution)."""
+        self._lam_rows = np.array(lam_rows, dtype=float)
+        self._x_prev = None if step is None else np.asarray(step) / self.d
 
     def reset(self) -> None:
-        """Forget the warm start and ADMM's adapted step size (a new, unrelated problem): a
-        cold solve then does not depend on what was solved before."""
-        self._x = self._y = None
-        if self._solver is not None:
-            self._solver.update_settings(rho=_OSQP_SETTINGS["rho"])
+        """Forget the warm start (a new, unrelated problem)."""
+        self._lam_rows = None
+        self._x_prev = None
 
     def discard(self) -> None:
         """Drop the OSQP workspace: the next solve sets it up afresh."""
         self._solver = None
         self._last_px = self._last_ax = None
-        self._x = self._y = None
+        self.reset()
 
-    def solve(self, hess: np.ndarray, grad: np.ndarray, jac: np.ndarray, c: np.ndarray,
-              lo: np.ndarray, hi: np.ndarray, final_res: np.ndarray, states: np.ndarray,
-              state_lo: np.ndarray, state_hi: np.ndarray, u: np.ndarray, jerk_max: np.ndarray,
-              mu: float = 0.0, eps: float = 1e-4, max_iter: int | None = None) -> QPResult:
-        """One QP (physical inputs; scaling is done here).
-
-        Args:
-            hess: (n, n) convex Hessian. grad: (n,) cost gradient. jac: (m, n) nonlinear-row
-            Jacobian; c, lo, hi: (m,) their values and bounds. final_res: (12,) rest - s_N.
-            states: (N + 1, 12) current knot states; state_lo, state_hi: (12,) limits.
-            u: (n,) current jerks; jerk_max: (4,). mu: elastic penalty (elastic mode).
-            eps: ADMM's tolerance (OSQP's eps_abs and eps_rel; its polishing usually makes the
-            solution exact anyway). max_iter: ADMM's iteration cap (default: the settings').
-        """
-        nu, m, d = self.n, self.m_nl, self.d
+    # ------------------------------------------------------------------ solve
+    def solve(self, data: QPData, lam0: np.ndarray | None = None,
+              rounds: int = POLISH_ROUNDS, convex: bool = False) -> QPResult:
+        """One QP (physical inputs; scaling is done here), by active-set rounds from the warm
+        start: the last solve's multipliers (every row), or else ``lam0`` (m,), multipliers
+        of the nonlinear rows. Without either nothing is solved (``no warm start``).
+        ``convex``: the caller has checked that ``data.hess`` is positive definite (else it is
+        checked here: OSQP's matrix update does not notice an indefinite one)."""
+        nv, m, d = self.n, self.m_nl, self.d
         rs = self.row_scale
-        self.A[self.r_nl:self.r_slack, :nu] = jac / rs[:, None] * d[None, :]
+        if lam0 is None and self._lam_rows is None:
+            return self._failed("no warm start")
         lq = np.empty(self.n_rows)
         uq = np.empty(self.n_rows)
-        ss = self.state_scale
-        lq[:NS] = uq[:NS] = final_res / ss
-        inner = states[1:-1]
-        lq[self.r_state:self.r_bulge] = ((state_lo - inner) / ss).ravel()
-        uq[self.r_state:self.r_bulge] = ((state_hi - inner) / ss).ravel()
-        pts = hull.points(states, self._h)
-        hlo, hhi = self.hull_bounds
-        lq[self.r_bulge:self.r_jerk] = ((hlo - pts) / self.hull_scale).ravel()
-        uq[self.r_bulge:self.r_jerk] = ((hhi - pts) / self.hull_scale).ravel()
-        jm = np.tile(jerk_max, self.n_intervals)
-        lq[self.r_jerk:self.r_nl] = (-jm - u) / d
-        uq[self.r_jerk:self.r_nl] = (jm - u) / d
-        lq[self.r_nl:self.r_slack] = np.where(np.isfinite(lo), (lo - c) / rs, -np.inf)
-        uq[self.r_nl:self.r_slack] = np.where(np.isfinite(hi), (hi - c) / rs, np.inf)
-        # a limit that the current point violates by much (a rough initial guess) must be met
-        # halfway by this step, not at once: the QP stays feasible and the violation still
-        # vanishes; a small violation (scaled, below _FULL_RECOVERY) is removed at once, or
-        # the violation would only halve per iteration near the solution
-        sl = slice(self.r_state, self.r_nl)
-        lq[sl] = np.where(lq[sl] > _FULL_RECOVERY, np.maximum(0.5 * lq[sl], _FULL_RECOVERY),
-                          lq[sl])
-        uq[sl] = np.where(uq[sl] < -_FULL_RECOVERY, np.minimum(0.5 * uq[sl], -_FULL_RECOVERY),
-                          uq[sl])
-        q = np.zeros(self.n_vars)
-        q[:nu] = grad * d
-        p_full = hess * d[:, None] * d[None, :]
-        if self.elastic:
-            lq[self.r_slack:], uq[self.r_slack:] = 0.0, np.inf
-            q[nu:] = mu
-            p_full = np.pad(p_full, (0, 2 * m))
-            p_full[np.arange(nu, self.n_vars), np.arange(nu, self.n_vars)] = 1e-6 * mu
-        ax = self.A[self._a_r, self._a_c]
+        llo, lhi = limit_bounds(data, self._h, self.hull_bounds)
+        lrs = self._lin_row_scale
+        lq[:self.r_nl] = llo / lrs
+        uq[:self.r_nl] = lhi / lrs
+        recovery_bounds(lq[:self.r_nl], uq[:self.r_nl])
+        lq[:self.r_nl][self._lin_zero] = -_INF
+        uq[:self.r_nl][self._lin_zero] = _INF
+        self._merge_singles(lq, uq)
+        # nonlinear rows: scaled by their magnitudes, then by their largest coefficient
+        ax = self._ax.copy()
+        jr, jc = self._nl_r, self._nl_c
+        jvals = data.jac[jr, jc] / rs[jr] * d[jc]
+        e = np.zeros(m)
+        np.maximum.at(e, jr, np.abs(jvals))
+        zero_row = e == 0.0
+        e[zero_row] = 1.0
+        ax[self._nl] = jvals / e[jr]
+        scale_nl = rs * e
+        with np.errstate(invalid="ignore"):
+            lo_nl = np.where(np.isfinite(data.lo), (data.lo - data.c) / scale_nl, -_INF)
+            hi_nl = np.where(np.isfinite(data.hi), (data.hi - data.c) / scale_nl, _INF)
+        # a row without a gradient cannot be changed by the step: free it (its violation,
+        # if any, stays in the SQP's measure)
+        lo_nl[zero_row], hi_nl[zero_row] = -_INF, _INF
+        lq[self.r_nl:], uq[self.r_nl:] = lo_nl, hi_nl
+        np.clip(lq, -_INF, _INF, out=lq)
+        np.clip(uq, -_INF, _INF, out=uq)
+        row_scale = np.concatenate([lrs, scale_nl])
+        q = data.grad * d
+        p_full = data.hess * d[:, None] * d[None, :]
         px = p_full[self._p_r, self._p_c]
         if not (np.all(np.isfinite(px)) and np.all(np.isfinite(ax)) and np.all(np.isfinite(q))
                 and not np.any(np.isnan(lq)) and not np.any(np.isnan(uq))):
             return self._failed("non-finite QP data")
+        if not convex:
+            try:
+                np.linalg.cholesky(p_full)
+            except np.linalg.LinAlgError:
+                return self._failed("Hessian not positive definite")
+        self.last_scaled = (lq, uq, row_scale)
+        if self._lam_rows is not None:
+            y0 = self._lam_rows * row_scale
+            x0 = self._x_prev if self._x_prev is not None else np.zeros(nv)
+        else:
+            assert lam0 is not None
+            y0 = np.zeros(self.n_rows)
+            y0[self.r_nl:] = lam0 * scale_nl
+            x0 = np.zeros(nv)
         try:
-            return self._solve_osqp(px, ax, q, lq, uq, eps, max_iter)
+            return self._rounds(px, ax, q, lq, uq, x0, y0, row_scale, rounds)
         except (osqp.interface.OSQPException, ValueError) as exc:
             # a workspace that failed to set up or update is unusable: start afresh next time
             self.discard()
             return self._failed(f"OSQP error {exc!r}")
 
+    def _merge_singles(self, lq: np.ndarray, uq: np.ndarray) -> None:
+        rows = self._single_sorted
+        if rows.size == 0:
+            return
+        a = self._single_coef[rows]
+        lo = np.where(a > 0, lq[rows] / a, uq[rows] / a)
+        hi = np.where(a > 0, uq[rows] / a, lq[rows] / a)
+        starts = self._single_groups
+        glo = np.maximum.reduceat(lo, starts)
+        ghi = np.minimum.reduceat(hi, starts)
+        # a group whose bounds cross (a very rough point): both at the midpoint
+        cross = glo > ghi
+        mid = 0.5 * (glo + ghi)
+        glo = np.where(cross, mid, glo)
+        ghi = np.where(cross, mid, ghi)
+        lq[rows], uq[rows] = -_INF, _INF
+        carrier = rows[starts]
+        ac = self._single_coef[carrier]
+        lq[carrier] = np.where(ac > 0, glo * ac, ghi * ac)
+        uq[carrier] = np.where(ac > 0, ghi * ac, glo * ac)
+
     def _failed(self, status: str, iterations: int = 0, run_time: float = 0.0) -> QPResult:
         m = self.m_nl
-        return QPResult(False, status, np.zeros(self.n), np.zeros(m), np.zeros(NS),
-                        np.zeros(m), iterations, run_time)
+        return QPResult(False, False, status, np.zeros(self.n), np.zeros(m), 0.0,
+                        np.zeros(m), iterations, 0, run_time, np.inf)
 
-    def _solve_osqp(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray, lq: np.ndarray,
-                    uq: np.ndarray, eps: float, max_iter: int | None) -> QPResult:
-        """Set up or update the workspace with these values and solve (see :meth:`solve`)."""
-        nu, m, d = self.n, self.m_nl, self.d
-        rs, ss = self.row_scale, self.state_scale
+    def _rounds(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray, lq: np.ndarray,
+                uq: np.ndarray, x: np.ndarray, y: np.ndarray, row_scale: np.ndarray,
+                count: int) -> QPResult:
+        """Active-set rounds: one ADMM iteration and a polish, from each returned point.
+        OSQP reports a polish as failed when the ADMM iterate was already as good, so every
+        returned point is judged by its optimality error alone."""
+        ext = self._setup_or_update(px, ax, q, lq, uq)
+        self._p_mat.data[:] = px
+        self._a_mat.data[:] = ax
+        best: tuple[float, np.ndarray, np.ndarray] | None = None
+        iters, rounds, run_time = 0, 0, 0.0
+        for _ in range(count):
+            ext.warm_start(x, y)
+            ext.solve()
+            info = ext.info
+            iters += int(info.iter)
+            rounds += 1
+            run_time += float(info.run_time)
+            xs, ys = np.array(ext.solution.x), np.array(ext.solution.y)
+            err = self._kkt(q, lq, uq, xs, ys)
+            if best is None or err < best[0]:
+                best = (err, xs, ys)
+            if err <= KKT_TOLERANCE:
+                break
+            x, y = xs, ys
+        assert best is not None
+        err, x, y = best
+        exact = err <= KKT_TOLERANCE
+        lam_rows = y / row_scale
+        if exact:
+            self._lam_rows, self._x_prev = lam_rows, x.copy()
+        status = "polished from the warm start" if exact else "inexact"
+        return QPResult(True, exact, status, x * self.d, lam_rows[self.r_nl:],
+                        float(np.abs(lam_rows[:self.r_nl]).max(initial=0.0)),
+                        np.zeros(self.m_nl), iters, rounds, run_time, float(err))
+
+    def _kkt(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, x: np.ndarray,
+             y: np.ndarray) -> float:
+        p, a = self._p_mat, self._a_mat
+        px = p @ x + p.T @ x - self._p_diag_values() * x
+        return kkt_error_parts(px, q, a @ x, a.T @ y, lo, hi, y)
+
+    def _p_diag_values(self) -> np.ndarray:
+        out = np.zeros(self.n)
+        out[self._p_r[self._p_diag]] = self._p_mat.data[self._p_diag]
+        return out
+
+    def _setup_or_update(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray,
+                         lq: np.ndarray, uq: np.ndarray):
         if self._solver is None:
-            self._solver = osqp.OSQP()
+            solver = osqp.OSQP()
             p = sp.csc_matrix((px, self._p_struct.indices, self._p_struct.indptr),
                               shape=self._p_struct.shape)
             a = sp.csc_matrix((ax, self._a_struct.indices, self._a_struct.indptr),
                               shape=self._a_struct.shape)
-            self._solver.setup(p, q, a, lq, uq, **_OSQP_SETTINGS)
-        elif (self._last_px is not None and self._last_ax is not None
-              and np.array_equal(px, self._last_px)
-              and np.array_equal(ax, self._last_ax)):
-            # same matrices (a second-order correction, a retry): no refactorisation
-            self._solver.update(q=q, l=lq, u=uq)
+            solver.setup(p, q, a, lq, uq, **_OSQP_SETTINGS)
+            self._solver = solver
         else:
-            _update_all(self._solver, px, ax, q, lq, uq)
+            ext = self._solver._solver
+            ext.update_data_vec(q=q, l=lq, u=uq)
+            same = (self._last_px is not None and self._last_ax is not None
+                    and np.array_equal(px, self._last_px) and np.array_equal(ax, self._last_ax))
+            if not same:
+                # osqp 1.1's Python update() drops the exit flag of the C update (it prints
+                # "new KKT matrix is not quasidefinite" and goes on with a broken
+                # factorisation); the extension returns it
+                flag = ext.update_data_mat(P_x=px, P_i=None, A_x=ax, A_i=None)
+                if flag:
+                    raise ValueError(f"OSQP could not factorise the updated KKT matrix "
+                                     f"(exit flag {flag})")
         self._last_px, self._last_ax = px, ax
-        solver = self._solver
-        iters, run_time = 0, 0.0
-        x = y = None
-        status = ""
-        if self._y is not None and self._x is not None:
-            # Warm path: from the last solution's dual values, let OSQP polish at once (one
-            # ADMM iteration, then the exact KKT solve on the active set those values imply),
-            # and repeat from each polished point while it is not the QP's solution: a
-            # primal-dual active-set iteration driven through OSQP's polish.
-            x, y, n, t = self._polish_rounds(solver, np.zeros(self.n_vars), self._y, ax, lq, uq)
-            iters, run_time = n, t
-            status = "polished from the warm start"
-        if x is None:
-            solver.update_settings(eps_abs=eps, eps_rel=eps,
-                                   check_termination=_OSQP_SETTINGS["check_termination"],
-                                   max_iter=max_iter or _OSQP_SETTINGS["max_iter"])
-            y0 = self._y if self._y is not None else np.zeros(self.n_rows)
-            solver.warm_start(x=np.zeros(self.n_vars), y=y0)
-            res = solver.solve(raise_error=False)
-            iters += int(res.info.iter)
-            run_time += float(res.info.run_time)
-            status = str(res.info.status)
-            if res.info.status_val == osqp.SolverStatus.OSQP_NON_CVX:
-                # the factorisation failed on these values: the workspace is not to be trusted
-                self.discard()
-                return self._failed(status, iters, run_time)
-            # solved, solved inaccurate, or stopped at the iteration cap with a usable iterate:
-            # the SQP's line search decides whether the step is good enough
-            if res.info.status_val in _USABLE and res.x is not None and bool(
-                    np.all(np.isfinite(res.x))):
-                x, y = res.x, res.y
-                if not (res.info.status_polish == 1 and _kkt_ok(ax, self._a_r, self._a_c,
-                                                                self.n_rows, x, y, lq, uq)):
-                    xp, yp, n, t = self._polish_rounds(solver, x, y, ax, lq, uq)
-                    iters, run_time = iters + n, run_time + t
-                    if xp is not None:
-                        x, y, status = xp, yp, status + ", then polished"
-        ok = x is not None
-        if x is None or y is None:
-            x, y = np.zeros(self.n_vars), np.zeros(self.n_rows)
-        else:
-            self._x, self._y = x.copy(), y.copy()
-        step = x[:nu] * d
-        lam = y[self.r_nl:self.r_slack] / rs
-        lam_lin = y[:NS] / ss
-        slack = (x[nu:nu + m] - x[nu + m:]) * rs if self.elastic else np.zeros(m)
-        return QPResult(ok, status, step, lam, lam_lin, slack, iters, run_time)
+        return self._solver._solver
 
-    def _polish_rounds(self, solver: osqp.OSQP, x: np.ndarray, y: np.ndarray, ax: np.ndarray,
-                       lq: np.ndarray, uq: np.ndarray
-                       ) -> tuple[np.ndarray | None, np.ndarray | None, int, float]:
-        """Up to ``_POLISH_ROUNDS`` polishes, each from the last polished point; returns the
-        first that satisfies the QP's optimality conditions (or None), ADMM iterations, time."""
-        solver.update_settings(eps_abs=1e3, eps_rel=1e3, check_termination=1, max_iter=1)
-        iters, run_time = 0, 0.0
-        for _ in range(_POLISH_ROUNDS):
-            solver.warm_start(x=x, y=y)
-            res = solver.solve(raise_error=False)
-            iters += int(res.info.iter)
-            run_time += float(res.info.run_time)
-            if res.info.status_polish != 1:
-                break
-            if _kkt_ok(ax, self._a_r, self._a_c, self.n_rows, res.x, res.y, lq, uq):
-                return res.x, res.y, iters, run_time
-            x, y = res.x, res.y
-        return None, None, iters, run_time
+
+def kkt_error_parts(px: np.ndarray, q: np.ndarray, ax: np.ndarray, aty: np.ndarray,
+                    lo: np.ndarray, hi: np.ndarray, y: np.ndarray) -> float:
+    """:func:`kkt_error` from the products ``P x``, ``A x`` and ``A' y``."""
+    if not (np.all(np.isfinite(px)) and np.all(np.isfinite(aty))):
+        return np.inf
+    prim = float(max(np.max(lo - ax, initial=0.0), np.max(ax - hi, initial=0.0)))
+    size = max(1.0, float(np.abs(q).max(initial=0.0)), float(np.abs(px).max(initial=0.0)))
+    stat = float(np.abs(px + q + aty).max(initial=0.0)) / size
+    # complementarity: y > 0 only where the upper bound holds with equality, y < 0 at lower
+    gap_hi = np.minimum(hi - ax, 1e3)
+    gap_lo = np.minimum(ax - lo, 1e3)
+    comp = float(max(np.max(np.maximum(y, 0.0) * gap_hi, initial=0.0),
+                     np.max(np.maximum(-y, 0.0) * gap_lo, initial=0.0)))
+    return max(prim, stat, comp)
+
+
+def kkt_error(p: sp.spmatrix, q: np.ndarray, a: sp.spmatrix, lo: np.ndarray, hi: np.ndarray,
+              x: np.ndarray, y: np.ndarray) -> float:
+    """How far (x, y) is from solving ``min x'Px/2 + q'x, lo <= Ax <= hi`` (``p``: the full
+    symmetric matrix; OSQP's signs: y > 0 on upper bounds): the largest of the primal
+    violation, the stationarity residual ``|Px + q + A'y|`` relative to its terms' size, and
+    the complementarity (a multiplier on a row away from that bound), all in scaled units."""
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        return np.inf
+    return kkt_error_parts(p @ x, q, a @ x, a.T @ y, lo, hi, y)
 
 
 def _pattern(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
@@ -359,37 +500,6 @@ def _pattern(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
     """A fixed CSC sparsity pattern and, for its stored entries in order, their row and column
     indices (to gather the values from a dense matrix)."""
     struct = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=shape)
+    struct.sum_duplicates()
     struct.sort_indices()
     return struct, struct.indices.copy(), np.repeat(np.arange(shape[1]), np.diff(struct.indptr))
-
-
-def _kkt_ok(ax: np.ndarray, rows: np.ndarray, cols: np.ndarray, n_rows: int, x: np.ndarray,
-            y: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 1e-6) -> bool:
-    """A polished point is the QP's solution: feasible, and every multiplier pushes against a
-    bound it sits on (the polish solves stationarity on its active set exactly)."""
-    if x is None or y is None or not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        return False
-    ax_x = np.bincount(rows, weights=ax * x[cols], minlength=n_rows)
-    if np.any(ax_x < lo - tol) or np.any(ax_x > hi + tol):
-        return False
-    eq = hi - lo <= tol
-    at_hi = hi - ax_x <= tol
-    at_lo = ax_x - lo <= tol
-    return bool(np.all(eq | ((y <= 1e-9) | at_hi) & ((y >= -1e-9) | at_lo)))
-
-
-def _update_all(solver: osqp.OSQP, px: np.ndarray, ax: np.ndarray, q: np.ndarray,
-                lq: np.ndarray, uq: np.ndarray) -> None:
-    """``solver.update(Px=..., Ax=..., q=..., l=..., u=...)``, raising when the new matrices
-    cannot be factorised. osqp 1.1's Python ``update`` drops the exit flag of the C
-    ``osqp_update_data_mat`` (it prints "new KKT matrix is not quasidefinite" and goes on with
-    a broken factorisation, whose ADMM iterates it may then report as solved); the extension
-    object it wraps returns that flag."""
-    ext = getattr(solver, "_solver", None)
-    if ext is None or not hasattr(ext, "update_data_mat"):
-        solver.update(Px=px, Ax=ax, q=q, l=lq, u=uq)
-        return
-    solver.update(q=q, l=lq, u=uq)
-    flag = ext.update_data_mat(P_x=px, P_i=None, A_x=ax, A_i=None)
-    if flag:
-        raise ValueError(f"OSQP could not factorise the updated KKT matrix (exit flag {flag})")

@@ -1,32 +1,38 @@
 """Sequential quadratic programming on OSQP, with the exact Lagrangian Hessian.
 
-The unknowns are the jerks u (N, 4); the knot states follow exactly (:mod:`condensing`), so
-every iterate keeps the start state and the continuity rows. Each iteration:
+The unknowns are the free control points of the trajectory's B-spline
+(:mod:`juggle.planning.spline`); the knot states and jerks follow exactly, so every iterate
+keeps the start state, the end state and the continuity rows. Each iteration:
 
 1. evaluates the nonlinear rows, their Jacobian and the Hessian of ``lambda . c`` at the knots
-   (:mod:`constraints`) and maps them onto the jerks;
-2. forms the Lagrangian Hessian ``R = d2 cost + T^T (sum lambda_i d2 c_i) T`` and makes it
-   positive definite for OSQP by reflecting its negative eigenvalues (``|w|``, with a small
-   floor): near a solution this leaves Newton's model intact where it is already convex. The
-   constraint curvature matters here: with the cost Hessian alone (Gauss-Newton) full steps
+   (:mod:`constraints`) and maps them onto the control points (each knot's state depends on
+   three control points per joint: the maps are local);
+2. solves a QP for the step and new multipliers, in one of two forms of the same QP:
+
+   - the **spline QP** (:mod:`qp`: sparse, a fraction of a millisecond a solve), whenever an
+     active set to start from exists (the previous iteration's or the previous plan's), with
+     the Lagrangian Hessian made positive definite where needed (:meth:`SQPSolver._convexify`);
+   - otherwise, or when its rounds do not reach the solution, the **condensed QP** in the
+     jerks (:mod:`qp_dense`: dense, several milliseconds), whose ADMM finds an active set, with
+     the Hessian's negative eigenvalues replaced by a little curvature
+     (``NEGATIVE_CURVATURE_SCALE`` of their size); its multipliers then start the spline QP;
+     if its linearisation is infeasible, it is solved in elastic mode (l1 slacks on the
+     nonlinear rows);
+
+   the constraint curvature matters: with the cost Hessian alone (Gauss-Newton) full steps
    diverge from the optimum, because the catch, release and cone rows carry large multipliers;
-3. solves the QP (:mod:`qp`) for the step and new multipliers; if OSQP finds the linearisation
-   infeasible, it solves the elastic QP (l1 slacks on the nonlinear rows) instead. ADMM gets a
-   small iteration cap (``ADMM_CAP``; OSQP's polish on the active set usually makes the step
-   exact anyway), and a large one (``ADMM_RETRY_CAP``) only when the line search rejects the
-   capped step;
-4. globalises with Wachter and Biegler's filter line search (IPOPT's): a trial point is
+3. globalises with Wachter and Biegler's filter line search (IPOPT's): a trial point is
    accepted if it sufficiently reduces the cost or the scaled violation ``sum(violation /
    scale)`` and is not dominated by an earlier iterate in the filter (near feasibility, an
    Armijo decrease of the cost); one second-order correction when the full step is rejected
-   (against the Maratos effect), then backtracking. (An l1 merit ``f + mu * violation`` with
-   mu above the multipliers rejected most full steps along the curved constraint manifold
-   here, and the solver crawled.)
+   (against the Maratos effect), then backtracking.
 
 It stops ``converged`` when the largest constraint violation is at most ``tolerance`` (physical
 units of each row: m, m/s, m/s^2, N m, rad) and the QP predicts a cost change below
 ``optimality_tolerance`` relative to the cost; at the iteration cap (``iteration_cap``, with the
-remaining violation in the statistics); or ``failed`` when OSQP fails or no step is acceptable.
+remaining violation in the statistics); or ``failed`` when no QP step or no acceptable step is
+found. A real-time iteration (a replan) asks for at most a few iterations and may stop earlier
+at a looser ``stop_violation``: see :meth:`SQPSolver.solve`.
 """
 
 from __future__ import annotations
@@ -42,8 +48,10 @@ from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows, TaskValues
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
-from juggle.planning.qp import CondensedQP, QPResult
-from juggle.planning.trajectory import NJ
+from juggle.planning.qp import QPData, QPResult, SplineQP, free_columns
+from juggle.planning.qp_dense import CondensedQP
+from juggle.planning.spline import DEGREE, SplineMap
+from juggle.planning.trajectory import NJ, NS
 
 CONVERGED = "converged"
 ITERATION_CAP = "iteration_cap"
@@ -53,12 +61,12 @@ _MU0 = 10.0
 _ARMIJO = 1e-4
 _MAX_BACKTRACK = 8
 _DEBUG = False
-STEP_TOLERANCE = 1e-3  # [rad]: the last full step moves no knot by more (scaled jerk steps)
+STEP_TOLERANCE = 1e-3  # [rad]: the last full step moves no control point by more
 MERIT_CONE_FLOOR = 1e-5  # [m]: the cone rows weigh no tighter than this in the violation measure
-NEGATIVE_CURVATURE_SCALE = 0.01  # what is left of a negative eigenvalue's size (_convexify)
+NEGATIVE_CURVATURE_SCALE = 0.01  # what is left of a negative eigenvalue's size (dense QP)
+ADMM_CAP = 100  # ADMM iterations of a condensed QP (polishing usually finishes the job)
+ADMM_RETRY_CAP = 2000  # ... and when the line search rejected the capped step
 _GAMMA_TH, _GAMMA_F, _S_F, _S_TH, _DELTA = 1e-5, 1e-5, 2.3, 1.1, 1.0  # IPOPT's defaults
-ADMM_CAP = 100  # ADMM iterations per QP (polishing usually finishes the job)
-ADMM_RETRY_CAP = 5000  # ... and when the line search rejected the capped step
 
 
 @dataclass(frozen=True)
@@ -70,7 +78,11 @@ class SolveStats:
         in OSQP [s]. total_time: wall time [s]. violation: largest constraint violation at the
         end (physical units). cost: the objective [rad^2/s^3]. qp_iterations: ADMM iterations
         summed. message: why it failed or stopped early. convexified: how many Hessian
-        eigenvalues were reflected, summed over iterations.
+        eigenvalues were replaced, summed over iterations. qp_solves: QPs solved.
+        qp_exact: of these, the ones whose step met the QP's optimality conditions.
+        qp_dense: of these, the ones solved in the condensed form (ADMM, then polish).
+        qp_admm_converged: of the condensed ones, those whose ADMM reached its tolerance
+        before any polish.
     """
 
     status: str
@@ -82,39 +94,71 @@ class SolveStats:
     qp_iterations: int
     message: str = ""
     convexified: int = 0
+    qp_solves: int = 0
+    qp_exact: int = 0
+    qp_dense: int = 0
+    qp_admm_converged: int = 0
 
 
 @dataclass(frozen=True)
 class SQPResult:
-    """The last iterate: jerks (N, 4), knot states (N + 1, 12), multipliers (m,), stats."""
+    """The last iterate: control points (N + 3, 4), jerks (N, 4), knot states (N + 1, 12),
+    multipliers (m,), stats."""
 
+    points: np.ndarray
     jerks: np.ndarray
     states: np.ndarray
     lam: np.ndarray
     stats: SolveStats
 
 
-# the array arguments of CondensedQP.solve: hess, grad, jac, c, lo, hi, final_res, states,
-# state_lo, state_hi, u, jerk_max
-_QPArgs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+@dataclass
+class _Counts:
+    """QP statistics of one solve (internal)."""
+
+    time: float = 0.0
+    iterations: int = 0
+    solves: int = 0
+    exact: int = 0
+    dense: int = 0
+    admm_converged: int = 0
+    convexified: int = 0
+
+    def add(self, res: QPResult, dense: bool) -> None:
+        self.time += res.time
+        self.iterations += res.iterations
+        self.solves += 1
+        self.exact += int(res.exact)
+        self.dense += int(dense)
+        self.admm_converged += int(dense and res.status.startswith("solved")
+                                   and "polished" not in res.status)
 
 
 @dataclass
-class _Step:
-    """One QP step and its line search (internal)."""
+class _Route:
+    """How the last QP was solved, to solve its second-order correction the same way."""
 
-    res: QPResult | None
-    accepted: bool
-    alpha: float
-    mu: float
-    du: np.ndarray
-    trial: tuple[float, float, np.ndarray] | None
-    elastic: bool
-    qp_time: float
-    qp_iterations: int
-    exact: bool
-    qp_status: str
+    dense: bool
+    data: QPData
+    hess_u: np.ndarray | None = None
+    grad_u: np.ndarray | None = None
+    jac_u: np.ndarray | None = None
+    elastic: bool = False
+
+
+class _JerkSpace:
+    """The condensed QP's view of one grid: jerks as functions of the control points."""
+
+    def __init__(self, sm: SplineMap, jerk_weight: float, knots: np.ndarray) -> None:
+        n = sm.n_intervals
+        self.jm = JerkMap(sm.grid, jerk_weight)
+        dj = np.zeros((n, sm.n_ctrl))
+        for r in range(4):
+            dj[np.arange(n), np.arange(n) + r] = sm.jerk_basis[:, r]
+        self.d = np.kron(dj[:, sm.free], np.eye(NJ))  # du = D dc, (4 N, n)
+        self.d_pinv = np.linalg.pinv(self.d)  # exact on steps that keep the end state
+        self.tk = self.jm.sensitivity(knots)  # kinematic knot states per jerk
+        self.cost_hessian = self.jm.hessian()
 
 
 class SQPSolver:
@@ -127,7 +171,9 @@ class SQPSolver:
         # planning process beats its heartbeat there: a long cold solve is not a stall)
         self.on_iteration: Callable[[int], None] | None = None
         lim = settings.limits
-        n = settings.shape.n_intervals
+        shape = settings.shape
+        n = shape.n_intervals
+        self.n_intervals = n
         self.state_scale = np.concatenate([np.ones(NJ), lim.qd_max, lim.qdd_max])
         self.state_lo = np.concatenate([lim.q_min + Q_MARGIN, -SPEED_MARGIN * lim.qd_max,
                                         -lim.qdd_max])
@@ -141,59 +187,147 @@ class SQPSolver:
         self.merit_scale = self.row_scale.copy()
         cone = rows.rows.cone
         self.merit_scale[cone] = np.maximum(self.merit_scale[cone], MERIT_CONE_FLOOR)
-        last = rows.last_knot()
         self.hull_bounds = hull.bounds(lim, SPEED_MARGIN)
         self.hull_scale = hull.scale(lim)
-        self.qp = CondensedQP(n, last, self.row_scale, self.state_scale, self.hull_bounds,
-                              self.hull_scale, False)
-        self.qp_elastic = CondensedQP(n, last, self.row_scale, self.state_scale,
-                                      self.hull_bounds, self.hull_scale, True)
+        # the kinematic window: the control points the kinematic knots' states depend on
+        k0, k1 = int(rows.knots[0]), int(rows.knots[-1])
+        self.window = (k0, k1 + DEGREE - 1)
+        self.qp = SplineQP(n, rows.row_knots(), self.row_scale, self.state_scale,
+                           self.hull_bounds, self.hull_scale, self.jerk_max, self.window)
+        last = rows.last_knot()
+        self.dense = CondensedQP(n, last, self.row_scale, self.state_scale, self.hull_bounds,
+                                 self.hull_scale, False)
+        self.dense_elastic = CondensedQP(n, last, self.row_scale, self.state_scale,
+                                         self.hull_bounds, self.hull_scale, True)
         self.rest = np.concatenate([settings.rest_q, np.zeros(2 * NJ)])
+        self.n_free = n - DEGREE
+        win = free_columns(n, self.window[0], self.window[1] - self.window[0] + 1)
+        self._win = win
+        self._out = np.setdiff1d(np.arange(NJ * self.n_free), win)
         self._h = np.ones(n)
-        self._elastic_grid: tuple[JerkMap, bool] | None = None
+        self._sm: SplineMap | None = None
+        self._jerk: _JerkSpace | None = None
+        self._dense_grid_set = [False, False]
+        self._warm = False
+        self._dense_inexact = False
+        self._how = ""
 
     def reset(self) -> None:
         """Forget every QP warm start and workspace (after a numerical failure)."""
-        for qp in (self.qp, self.qp_elastic):
+        self.qp.discard()
+        for qp in (self.dense, self.dense_elastic):
             qp.reset()
             qp.discard()
 
     # ------------------------------------------------------------------ pieces
-    def _violations(self, states: np.ndarray, u: np.ndarray, c: np.ndarray, lo: np.ndarray,
-                    hi: np.ndarray) -> tuple[float, float]:
+    def sensitivity(self, sm: SplineMap) -> np.ndarray:
+        """d s_k / d c for the kinematic knots: (K * 12, n) over the free control points, rows
+        ``12 i + 4 o + j`` (i-th kinematic knot, derivative order o, joint j)."""
+        knots = self.rows.knots
+        n = self.n_intervals
+        out = np.zeros((knots.size, 3, NJ, NJ * self.n_free))
+        for i, k in enumerate(knots):
+            for r in range(3):
+                ctrl = int(k) + r
+                if DEGREE <= ctrl < n:
+                    for j in range(NJ):
+                        out[i, :, j, NJ * (ctrl - DEGREE) + j] = sm.state_basis[k, :, r]
+        return out.reshape(knots.size * NS, -1)
+
+    def cost_hessian(self, sm: SplineMap) -> np.ndarray:
+        """d2 cost / dc2 (n, n) over the free control points (control point major)."""
+        qf = sm.Q[np.ix_(sm.free, sm.free)]
+        return 2.0 * np.kron(qf, np.eye(NJ))
+
+    def _violations(self, states: np.ndarray, jerks: np.ndarray, c: np.ndarray,
+                    lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
         """(sum of scaled violations, largest physical violation) of every constraint."""
         nl = np.maximum(lo - c, 0.0) + np.maximum(c - hi, 0.0)
-        fin = np.abs(states[-1] - self.rest)
         inner = states[1:-1]
         box = np.maximum(self.state_lo - inner, 0.0) + np.maximum(inner - self.state_hi, 0.0)
         pts = hull.points(states, self._h)
         hlo, hhi = self.hull_bounds
         box = np.hstack([box, np.maximum(hlo - pts, 0.0) + np.maximum(pts - hhi, 0.0)])
         scale = np.concatenate([self.state_scale, self.hull_scale])
-        jerk = np.maximum(np.abs(u) - self.jerk_max, 0.0)
-        scaled = (float((nl / self.merit_scale).sum()) + float((fin / self.state_scale).sum())
-                  + float((box / scale).sum()) + float((jerk / self.jerk_max).sum()))
-        phys = max(float(nl.max(initial=0.0)), float(fin.max()), float(box.max(initial=0.0)),
+        jerk = np.maximum(np.abs(jerks) - self.jerk_max, 0.0)
+        scaled = (float((nl / self.merit_scale).sum()) + float((box / scale).sum())
+                  + float((jerk / self.jerk_max).sum()))
+        phys = max(float(nl.max(initial=0.0)), float(box.max(initial=0.0)),
                    float(jerk.max(initial=0.0)))
         return scaled, phys
 
-    def _lagrangian_hessian(self, jm: JerkMap, tk: np.ndarray, vals: TaskValues) -> np.ndarray:
-        r = jm.hessian()
-        if vals.hess is not None:
-            r = r + tk.T @ vals.hess @ tk
-        return r
-
-    def _convexify(self, r: np.ndarray) -> tuple[np.ndarray, int]:
-        """A positive definite Hessian for the QP, in the QP's scaled variables: ``r`` itself
-        if it is (Cholesky test), else with each negative eigenvalue w replaced by
-        ``NEGATIVE_CURVATURE_SCALE * |w|`` (floored at 1e-8 of the largest): the QP then
-        sees a little curvature along directions where the Lagrangian curves down and takes
-        long steps there, which the filter line search checks. (Reflecting, ``|w|``, made
-        those steps so short that the solver crawled along curved valleys: on 12 random
-        instances the median solve took twice as long. Augmenting with the equality rows and
-        shifting, IPOPT's inertia correction, rarely gave a definite matrix without
-        distorting the step more.) Returns (Hessian, number of eigenvalues replaced)."""
+    def _convexify(self, r: np.ndarray, jac: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                   lam: np.ndarray | None) -> tuple[np.ndarray, int]:
+        """A positive definite Hessian for the spline QP, in its scaled variables: ``r``
+        itself if it is (Cholesky test); else, with the working set W (the nonlinear rows
+        with a multiplier, and the equality rows) and Y, Z orthonormal bases of the span of
+        W's gradients and of its null space: if the reduced Hessian ``Z' r Z`` is positive
+        definite (near a solution it is), ``r`` modified in Y only, so that its Schur
+        complement there has no eigenvalue below a floor (negative ones reflected): the
+        reduced Hessian, and so the step when W is the QP's active set, stay Newton's.
+        Otherwise the Schur complement of the kinematic window is modified
+        (:meth:`_convexify_window`). Returns (Hessian, eigenvalues replaced)."""
         d = self.qp.d
+        rs = r * d[:, None] * d[None, :]
+        rs = 0.5 * (rs + rs.T)
+        self._how = "pd"
+        if _is_pd(rs):
+            return r, 0
+        w = lo == hi
+        if lam is not None:
+            w = w | (np.abs(lam * self.merit_scale) > 1e-9)
+        a = jac[w] * d[None, :]
+        norm = np.linalg.norm(a, axis=1)
+        a = a[norm > 0] / norm[norm > 0, None]
+        if a.shape[0] > 0:
+            q, rr = np.linalg.qr(a.T, mode="complete")
+            diag = np.abs(np.diag(rr))
+            k = int(np.sum(diag > 1e-9 * max(float(diag.max(initial=0.0)), 1e-300)))
+            y, z = q[:, :k], q[:, k:]
+            try:
+                chol = np.linalg.cholesky(z.T @ rs @ z)
+            except np.linalg.LinAlgError:
+                chol = None
+            if chol is not None:
+                x = np.linalg.solve(chol, z.T @ rs @ y)
+                schur = y.T @ rs @ y - x.T @ x
+                ev, v = np.linalg.eigh(0.5 * (schur + schur.T))
+                floor = 1e-6 * max(float(np.abs(ev).max(initial=0.0)), 1.0)
+                bad = ev < floor
+                ev2 = np.where(bad, np.maximum(np.abs(ev), floor), ev)
+                fixed = rs + y @ ((v * (ev2 - ev)) @ v.T) @ y.T
+                self._how = "active"
+                return fixed / d[:, None] / d[None, :], int(bad.sum())
+        self._how = "window"
+        return self._convexify_window(rs)
+
+    def _convexify_window(self, rs: np.ndarray) -> tuple[np.ndarray, int]:
+        """``rs`` (scaled) with the Schur complement of the kinematic window modified: each of
+        its eigenvalues w below a floor (1e-8 of the largest) is replaced by
+        ``NEGATIVE_CURVATURE_SCALE * |w|`` (at least the floor). Outside the window ``rs`` is
+        the cost Hessian (positive definite), so the result is positive definite and differs
+        from ``rs`` inside the window only. Returns (Hessian, unscaled; eigenvalues
+        replaced)."""
+        d = self.qp.d
+        win, out = self._win, self._out
+        chol = np.linalg.cholesky(rs[np.ix_(out, out)])
+        x = np.linalg.solve(chol, rs[np.ix_(out, win)])
+        schur = rs[np.ix_(win, win)] - x.T @ x
+        w, v = np.linalg.eigh(0.5 * (schur + schur.T))
+        floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
+        bad = w < floor
+        w2 = np.where(bad, np.maximum(NEGATIVE_CURVATURE_SCALE * np.abs(w), floor), w)
+        fixed = rs.copy()
+        fixed[np.ix_(win, win)] += (v * (w2 - w)) @ v.T
+        return fixed / d[:, None] / d[None, :], int(bad.sum())
+
+    def _convexify_dense(self, r: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, int]:
+        """The condensed QP's Hessian (jerks): ``r`` if positive definite (in the QP's
+        scaled variables ``d``), else with each eigenvalue w below a floor (1e-8 of the
+        largest) replaced by ``NEGATIVE_CURVATURE_SCALE * |w|``: the QP then sees a little
+        curvature along directions where the Lagrangian curves down and takes long steps
+        there, which the line search checks. (Reflecting, ``|w|``, made those steps so short
+        that the solver crawled along curved valleys.)"""
         rs = r * d[:, None] * d[None, :]
         rs = 0.5 * (rs + rs.T)
         if _is_pd(rs):
@@ -202,84 +336,109 @@ class SQPSolver:
         floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
         bad = int((w < floor).sum())
         w = np.where(w < floor, np.maximum(NEGATIVE_CURVATURE_SCALE * np.abs(w), floor), w)
-        fixed = (v * w) @ v.T
-        return fixed / d[:, None] / d[None, :], bad
+        return (v * w) @ v.T / d[:, None] / d[None, :], bad
+
+    def _jerk_space(self) -> _JerkSpace:
+        if self._jerk is None:
+            assert self._sm is not None
+            self._jerk = _JerkSpace(self._sm, self.settings.jerk_weight, self.rows.knots)
+        return self._jerk
+
+    def _dense_qp(self, elastic: bool) -> CondensedQP:
+        qp = self.dense_elastic if elastic else self.dense
+        k = int(elastic)
+        if not self._dense_grid_set[k]:
+            js = self._jerk_space()
+            qp.set_grid(js.jm.G, js.jm.grid.h, np.diag(js.cost_hessian))
+            if not self._warm:
+                qp.reset()
+            self._dense_grid_set[k] = True
+        return qp
 
     # ------------------------------------------------------------------ solve
-    def solve(self, problem: CatchThrowProblem, grid: TimeGrid, u0: np.ndarray,
-              max_iterations: int, lam0: np.ndarray | None = None,
-              warm: bool = False) -> SQPResult:
-        """Solve from the jerks ``u0`` (N, 4); ``lam0``: multipliers to start the Hessian with
-        (a replan); ``warm``: keep the QP's dual warm start from the previous solve."""
+    def solve(self, problem: CatchThrowProblem, grid: TimeGrid, c0: np.ndarray,
+              max_iterations: int, lam0: np.ndarray | None = None, warm: bool = False,
+              stop_violation: float | None = None) -> SQPResult:
+        """Solve from the control points ``c0`` (N + 3, 4) (its first and last three are set
+        from the start state and the rest state); ``lam0``: multipliers to start the Hessian
+        and the active set with (a replan); ``warm``: keep the QPs' warm starts from the
+        previous solve. ``stop_violation``: a real-time iteration stops, without the
+        optimality test, after the first full step that leaves no violation above this
+        (physical units; the status is then ``iteration_cap`` unless the optimality test
+        holds too)."""
         st, rows = self.settings, self.rows
         start = time.perf_counter()
-        jm = JerkMap(grid, st.jerk_weight)
+        sm = SplineMap(grid, st.jerk_weight)
+        self._sm, self._jerk = sm, None
+        self._dense_grid_set = [False, False]
+        self._warm = warm
+        self._dense_inexact = False
+        n = self.n_intervals
+        s0 = problem.start_state
+        c = np.array(c0, dtype=float)
+        c[:DEGREE] = sm.start_points(s0)
+        c[n:] = sm.end_points(self.rest)
+        free = sm.free
+        hc = self.cost_hessian(sm)
         self._h = grid.h
-        self.qp.set_grid(jm.G, grid.h, np.diag(jm.hessian()))
+        self.qp.set_grid(sm, np.diag(hc))
         if not warm:
             self.qp.reset()
-        self._elastic_grid = (jm, warm)  # set on the elastic QP only when it is needed
-        tk = jm.sensitivity(rows.knots)
-        s0 = problem.start_state
+        tk = self.sensitivity(sm)
         shape = st.shape
         taus = grid.knots[list(shape.cone_knots)] - grid.knots[shape.k_release]
         lo, hi = rows.bounds(problem)
-        u = np.array(u0, dtype=float)
         lam = lam0
         mu = _MU0 if lam0 is None else max(_MU0, 1.2 * float(np.abs(lam0 * self.merit_scale)
                                                              .max(initial=0.0)))
-        states = jm.states(s0, u)
+        states = sm.states(c)
+        jerks = sm.jerks(c)
         vals = rows.evaluate(states[rows.knots], taus, problem, order=2 if lam is not None else 1,
                              lam=lam)
-        f = jm.cost(s0, u)
-        v_sum, v_max = self._violations(states, u, vals.c, lo, hi)
+        f = sm.cost(c)
+        v_sum, v_max = self._violations(states, jerks, vals.c, lo, hi)
         self._filter: list[tuple[float, float]] = []
         self._theta_max = 1e4 * max(1.0, v_sum)
         self._theta_min = 1e-4 * max(1.0, v_sum)
-        qp_time, qp_iters, convexified = 0.0, 0, 0
+        counts = _Counts()
         status, message, it = ITERATION_CAP, "", 0
         damping = 0.0  # Levenberg-Marquardt weight, relative to the Hessian's diagonal
         for it in range(1, max_iterations + 1):
             if self.on_iteration is not None:
                 self.on_iteration(it)
-            grad = jm.gradient(s0, u).ravel()
+            grad = sm.gradient(c)[free].ravel()
             assert vals.jac is not None
-            ju = vals.jac @ tk
-            r, bad = self._convexify(self._lagrangian_hessian(jm, tk, vals))
-            convexified += bad
+            jc = vals.jac @ tk
+            r = hc if vals.hess is None else hc + tk.T @ vals.hess @ tk
             if damping > 0.0:
                 d2 = self.qp.d**-2
                 r = r + damping * float(np.mean(np.diag(r) / d2)) * np.diag(d2)
-            args: _QPArgs = (r, grad, ju, vals.c, lo, hi, self.rest - states[-1], states,
-                             self.state_lo, self.state_hi, u.ravel(), self.jerk_max)
-            # far from a solution a rough QP step does (ADMM's tolerance 1e-2; polishing often
-            # makes it exact anyway); near one, the full accuracy. ADMM stops at a small
-            # iteration cap first; only if the line search rejects that step does it run
-            # again with a large one.
+            data = QPData(r, grad, jc, vals.c, lo, hi, states, self.state_lo, self.state_hi,
+                          jerks, self.jerk_max)
+            # far from a solution a rough condensed step does (ADMM's tolerance 1e-2); near
+            # one, the full accuracy
             eps = 1e-2 if v_max > 1e-2 else 1e-4
-            for cap in (ADMM_CAP, ADMM_RETRY_CAP):
-                step_try = self._step(args, eps, cap, mu, jm, s0, u, taus, problem, lo, hi,
-                                      f, v_sum)
-                qp_time += step_try.qp_time
-                qp_iters += step_try.qp_iterations
-                if step_try.accepted or step_try.res is None or step_try.exact:
+            for effort in (0, 1):
+                step = self._step(data, vals, c, taus, problem, lo, hi, f, v_sum, mu,
+                                  lam0 if it == 1 else None, lam, eps, effort, damping, counts)
+                if step.accepted or step.res is None or step.res.exact:
                     break
-            res, accepted, alpha = step_try.res, step_try.accepted, step_try.alpha
+            res, accepted, alpha = step.res, step.accepted, step.alpha
             if res is None:
                 status, message = FAILED, (f"no QP step at iteration {it} (OSQP: "
-                                           f"{step_try.qp_status}) with the violation still "
+                                           f"{step.qp_status}) with the violation still "
                                            f"{v_max:.3g}: likely infeasible")
                 break
-            mu, du, elastic = step_try.mu, step_try.du, step_try.elastic
-            step = res.step
-            first_order = float(grad @ step)  # the cost change the step buys, to first order
-            step_size = float(np.abs(step * np.repeat(grid.h**3, NJ)).max())  # ~[rad]
+            mu, dc = step.mu, step.dc
+            first_order = float(grad @ res.step)  # the cost change the step buys, to first order
+            step_size = float(np.abs(res.step).max(initial=0.0))  # [rad]
             if _DEBUG:
-                print(f"it {it} qp {res.status} {res.iterations} {res.time * 1e3:.1f} ms "
-                      f"wall {(time.perf_counter() - start) * 1e3:.0f} ms el {elastic} bad {bad} "
-                      f"alpha {alpha:.3g} acc {accepted} f {f:.6g} viol {v_max:.3g} "
-                      f"g.dz {first_order:.3g} |dz~| {step_size:.2g} mu {mu:.3g} "
-                      f"damp {damping:.2g}")
+                print(f"it {it} qp {res.status} {res.iterations}/{res.rounds} "
+                      f"{res.time * 1e3:.2f} ms kkt {res.kkt:.1e} "
+                      f"wall {(time.perf_counter() - start) * 1e3:.1f} ms "
+                      f"{self._how} alpha {alpha:.3g} acc {accepted} f {f:.6g} "
+                      f"viol {v_max:.3g} g.dz {first_order:.3g} |dc| {step_size:.2g} "
+                      f"mu {mu:.3g} damp {damping:.2g}")
             if not accepted:
                 status, message = FAILED, (f"no acceptable step at iteration {it} (line "
                                            f"search) with the violation still {v_max:.3g}")
@@ -290,87 +449,139 @@ class SQPSolver:
                 damping = min(max(10.0 * damping, 1e-4), 1e2)
             elif alpha == 1.0:
                 damping = damping * 0.5 if damping > 1e-6 else 0.0
-            u = u + alpha * du
+            c = c.copy()
+            c[free] += alpha * dc
             lam = res.lam if lam is None else lam + alpha * (res.lam - lam)
-            states = jm.states(s0, u)
-            assert step_try.trial is not None  # the rows at the accepted point
-            f, _, c_new = step_try.trial
-            v_sum, v_max = self._violations(states, u, c_new, lo, hi)
+            states = sm.states(c)
+            jerks = sm.jerks(c)
+            assert step.trial is not None  # the rows at the accepted point
+            f, _, c_new = step.trial
+            v_sum, v_max = self._violations(states, jerks, c_new, lo, hi)
             if (v_max <= st.tolerance and alpha == 1.0 and step_size <= STEP_TOLERANCE
                     and abs(first_order) <= st.optimality_tolerance * max(1.0, f)):
                 status = CONVERGED
                 break
+            if stop_violation is not None and alpha == 1.0 and v_max <= stop_violation:
+                break
             if it < max_iterations:  # derivatives for the next iteration
                 vals = rows.evaluate(states[rows.knots], taus, problem, order=2, lam=lam)
-        stats = SolveStats(status, it, qp_time, time.perf_counter() - start, v_max, f,
-                           qp_iters, message, convexified)
+        stats = SolveStats(status, it, counts.time, time.perf_counter() - start, v_max, f,
+                           counts.iterations, message, counts.convexified, counts.solves,
+                           counts.exact, counts.dense, counts.admm_converged)
         lam_out = lam if lam is not None else np.zeros(rows.n_rows)
-        return SQPResult(u, states, lam_out, stats)
+        return SQPResult(c, jerks, states, lam_out, stats)
 
-    def _step(self, args: _QPArgs, eps: float, cap: int, mu: float, jm: JerkMap, s0: np.ndarray,
-              u: np.ndarray, taus: np.ndarray, problem: CatchThrowProblem, lo: np.ndarray,
-              hi: np.ndarray, f: float, v_sum: float) -> _Step:
-        """One QP (elastic if the linearisation is infeasible) and the line search on its step:
-        full step, then one second-order correction, then backtracking."""
-        qp_time, qp_iters = 0.0, 0
-        res = self.qp.solve(*args, eps=eps, max_iter=cap)
-        elastic = False
+    # ------------------------------------------------------------------ one step
+    def _solve_qp(self, data: QPData, vals: TaskValues, lam0: np.ndarray | None,
+                  lam: np.ndarray | None, mu: float, eps: float, effort: int, damping: float,
+                  counts: _Counts) -> tuple[QPResult, _Route]:
+        """The step: the spline QP from the warm start if there is one and it gets there,
+        else the condensed QP (elastic if that is infeasible). Steps come back in the
+        control points."""
+        if (self.qp.warm or lam0 is not None) and not self._dense_inexact:
+            fixed, bad = self._convexify(data.hess, data.jac, data.lo, data.hi, lam)
+            sdata = _with_hess(data, fixed)
+            res = self.qp.solve(sdata, lam0=lam0, convex=True)
+            counts.add(res, dense=False)
+            if res.exact:
+                counts.convexified += bad
+                return res, _Route(False, sdata)
+        js = self._jerk_space()
+        r_u = js.cost_hessian if vals.hess is None else (js.cost_hessian
+                                                         + js.tk.T @ vals.hess @ js.tk)
+        if damping > 0.0:
+            d2 = self._dense_qp(False).d**-2
+            r_u = r_u + damping * float(np.mean(np.diag(r_u) / d2)) * np.diag(d2)
+        qp = self._dense_qp(False)
+        r_u, bad = self._convexify_dense(r_u, qp.d)
+        counts.convexified += bad
+        assert self._sm is not None
+        grad_u = js.jm.gradient(self._start_state(data), data.jerks).ravel()
+        assert vals.jac is not None
+        jac_u = vals.jac @ js.tk
+        route = _Route(True, data, r_u, grad_u, jac_u)
+        cap = ADMM_CAP if effort == 0 else ADMM_RETRY_CAP
+        res = self._dense_solve(route, data, mu, eps, cap, counts)
+        # an inexact condensed step hands over no reliable active set: the next iteration
+        # goes to the condensed QP again
+        self._dense_inexact = not res.exact
+        return res, route
+
+    def _start_state(self, data: QPData) -> np.ndarray:
+        return data.states[0]
+
+    def _dense_solve(self, route: _Route, data: QPData, mu: float, eps: float, cap: int,
+                     counts: _Counts) -> QPResult:
+        """The condensed QP for ``route`` on ``data`` (its rows; elastic if infeasible), the
+        step mapped back to the control points, its multipliers handed to the spline QP."""
+        js = self._jerk_space()
+        final = self.rest - data.states[-1]
+        assert route.hess_u is not None and route.grad_u is not None
+        assert route.jac_u is not None
+        qp = self._dense_qp(route.elastic)
+        res = qp.solve(route.hess_u, route.grad_u, route.jac_u, data, final, mu=mu, eps=eps,
+                       max_iter=cap)
+        counts.add(res, dense=True)
+        if not route.elastic and (not res.ok or (not res.exact and "infeasible" in res.status)):
+            route.elastic = True
+            qp = self._dense_qp(True)
+            res = qp.solve(route.hess_u, route.grad_u, route.jac_u, data, final, mu=mu,
+                           eps=eps, max_iter=cap)
+            counts.add(res, dense=True)
         if not res.ok:
-            res = self._elastic().solve(*args, mu=mu, eps=eps, max_iter=cap)
-            elastic = True
-        qp_time += res.time
-        qp_iters += res.iterations
+            return res
+        dc = js.d_pinv @ res.step
+        lam_rows = qp.spline_multipliers()
+        if lam_rows is not None and not route.elastic:
+            self.qp.set_warm(lam_rows, dc)
+        return QPResult(True, res.exact, "condensed: " + res.status, dc, res.lam, res.lam_box,
+                        res.slack, res.iterations, res.rounds, res.time, res.kkt)
+
+    def _step(self, data: QPData, vals: TaskValues, c: np.ndarray, taus: np.ndarray,
+              problem: CatchThrowProblem, lo: np.ndarray, hi: np.ndarray, f: float,
+              v_sum: float, mu: float, lam0: np.ndarray | None, lam: np.ndarray | None,
+              eps: float, effort: int, damping: float, counts: _Counts) -> _StepResult:
+        """One QP and the line search on its step: full step, then one second-order
+        correction, then backtracking."""
+        res, route = self._solve_qp(data, vals, lam0, lam, mu, eps, effort, damping, counts)
         if not res.ok:
-            return _Step(None, False, 0.0, mu, np.zeros_like(u), None, elastic, qp_time,
-                         qp_iters, False, res.status)
-        exact = res.iterations < cap or res.status.startswith("polished")
-        step = res.step
+            return _StepResult(None, False, 0.0, mu, np.zeros((self.n_free, NJ)), None,
+                               res.status)
         y_max = max(float(np.abs(res.lam * self.merit_scale).max(initial=0.0)),
-                    float(np.abs(res.lam_lin * self.state_scale).max()))
+                    res.lam_box * float(self.state_scale.max()))
         mu = max(mu, 1.2 * y_max + 1.0)  # the elastic QP's price of a slack
-        grad = args[1]
-        alpha = 1.0
-        du = step.reshape(u.shape)
-        gd = float(grad @ step)
+        dc = res.step.reshape(self.n_free, NJ)
+        gd = float(data.grad @ res.step)
+        assert self._sm is not None
+        sm = self._sm
 
         def ok(t: tuple[float, float, np.ndarray], a: float) -> bool:
             return self._filter_accepts(f, v_sum, t[0], t[1], a, gd)
 
-        trial = self._trial(jm, s0, u + du, taus, problem, lo, hi)
+        trial = self._trial(sm, c, dc, taus, problem, lo, hi)
         if ok(trial, 1.0):
-            return _Step(res, True, alpha, mu, du, trial, elastic, qp_time, qp_iters, exact,
-                         res.status)
+            return _StepResult(res, True, 1.0, mu, dc, trial, res.status)
         # second-order correction: the rows' values at the trial point, less the linear part
-        # of the step, with the same Jacobian and Hessian
-        ju = args[2]
-        args_soc: _QPArgs = (args[0], args[1], args[2], trial[2] - ju @ step, *args[4:])
-        qp = self.qp_elastic if elastic else self.qp
-        soc = qp.solve(*args_soc, mu=mu if elastic else 0.0, eps=eps, max_iter=cap)
-        qp_time += soc.time
-        qp_iters += soc.iterations
+        # of the step, with the same Jacobian and Hessian, solved the same way
+        soc_c = trial[2] - data.jac @ res.step
+        soc_data = QPData(route.data.hess, data.grad, data.jac, soc_c, *_after_c(data))
+        if route.dense:
+            soc = self._dense_solve(route, soc_data, mu, eps, ADMM_CAP, counts)
+        else:
+            soc = self.qp.solve(soc_data, convex=True)
+            counts.add(soc, dense=False)
         if soc.ok:
-            t2 = self._trial(jm, s0, u + soc.step.reshape(u.shape), taus, problem, lo, hi)
+            dsoc = soc.step.reshape(self.n_free, NJ)
+            t2 = self._trial(sm, c, dsoc, taus, problem, lo, hi)
             if ok(t2, 1.0):
-                return _Step(res, True, alpha, mu, soc.step.reshape(u.shape), t2, elastic,
-                             qp_time, qp_iters, exact, res.status)
+                return _StepResult(res, True, 1.0, mu, dsoc, t2, res.status)
+        alpha = 1.0
         for _ in range(_MAX_BACKTRACK):
             alpha *= 0.5
-            trial = self._trial(jm, s0, u + alpha * du, taus, problem, lo, hi)
+            trial = self._trial(sm, c, alpha * dc, taus, problem, lo, hi)
             if ok(trial, alpha):
-                return _Step(res, True, alpha, mu, du, trial, elastic, qp_time, qp_iters,
-                             exact, res.status)
-        return _Step(res, False, alpha, mu, du, trial, elastic, qp_time, qp_iters, exact,
-                     res.status)
-
-    def _elastic(self) -> CondensedQP:
-        """The elastic QP, on the current grid."""
-        if self._elastic_grid is not None:
-            jm, warm = self._elastic_grid
-            self.qp_elastic.set_grid(jm.G, jm.grid.h, np.diag(jm.hessian()))
-            if not warm:
-                self.qp_elastic.reset()
-            self._elastic_grid = None
-        return self.qp_elastic
+                return _StepResult(res, True, alpha, mu, dc, trial, res.status)
+        return _StepResult(res, False, alpha, mu, dc, trial, res.status)
 
     def _filter_accepts(self, f: float, theta: float, f_t: float, theta_t: float,
                         alpha: float, gd: float) -> bool:
@@ -391,15 +602,39 @@ class SQPSolver:
             return True
         return False
 
-    def _trial(self, jm: JerkMap, s0: np.ndarray, u: np.ndarray, taus: np.ndarray,
+    def _trial(self, sm: SplineMap, c: np.ndarray, dc: np.ndarray, taus: np.ndarray,
                problem: CatchThrowProblem, lo: np.ndarray,
                hi: np.ndarray) -> tuple[float, float, np.ndarray]:
-        """(cost, scaled violation, row values) at the jerks ``u``."""
-        states = jm.states(s0, u)
-        c = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
-        v_sum, _ = self._violations(states, u, c, lo, hi)
-        f = jm.cost(s0, u)
-        return f, v_sum, c
+        """(cost, scaled violation, row values) at the control points ``c`` moved by ``dc``
+        (free ones)."""
+        ct = c.copy()
+        ct[sm.free] += dc
+        states = sm.states(ct)
+        vals = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
+        v_sum, _ = self._violations(states, sm.jerks(ct), vals, lo, hi)
+        return sm.cost(ct), v_sum, vals
+
+
+@dataclass
+class _StepResult:
+    """One QP step and its line search (internal)."""
+
+    res: QPResult | None
+    accepted: bool
+    alpha: float
+    mu: float
+    dc: np.ndarray
+    trial: tuple[float, float, np.ndarray] | None
+    qp_status: str
+
+
+def _with_hess(data: QPData, hess: np.ndarray) -> QPData:
+    return QPData(hess, data.grad, data.jac, data.c, *_after_c(data))
+
+
+def _after_c(data: QPData) -> tuple:
+    return (data.lo, data.hi, data.states, data.state_lo, data.state_hi, data.jerks,
+            data.jerk_max)
 
 
 def _is_pd(m: np.ndarray) -> bool:

@@ -35,6 +35,12 @@ TASK_TOLERANCE = {
     "release_acceleration": 1e-2, "release_target": 1e-3, "carry": 0.5, "cone": 0.02,
     "separation": 1e-3, "catch_alignment": 1e-4, "rest": 1e-4,
 }
+# The unit of each task constraint's excess (Verification.excess), for printing.
+TASK_UNITS = {
+    "catch_position": "m", "catch_velocity": "m/s", "catch_acceleration": "m/s^2",
+    "release_acceleration": "m/s^2", "release_target": "m", "carry": "m/s^2", "cone": "rad",
+    "separation": "m", "catch_alignment": "cosine", "rest": "rad, rad/s",
+}
 _APART = 1e-9  # [m]: ball and funnel origin closer than this have no direction (round-off)
 
 

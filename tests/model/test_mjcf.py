@@ -1,5 +1,7 @@
 """The committed model file, its funnel, and loading errors."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -8,9 +10,24 @@ from juggle.model import wam4
 from juggle.model.mjcf import build_wam_mjcf
 from juggle.model.robot import DEFAULT_MJCF, load_mujoco, load_robot
 
+_NUMBER = re.compile(r"-?\d+\.?\d*(?:e[-+]?\d+)?")
+
+
+def _split(text: str) -> tuple[list[str], np.ndarray]:
+    """The text with every number replaced by a marker, and the numbers."""
+    numbers = [float(m) for m in _NUMBER.findall(text)]
+    return _NUMBER.split(text), np.array(numbers)
+
 
 def test_committed_model_file_is_the_generator_output():
-    assert DEFAULT_MJCF.read_text() == build_wam_mjcf(), "run: python tools/make_model.py"
+    """Same structure and names, and every number equal to 1e-12: the last digit of a
+    trigonometric value may differ between numpy builds (the committed file was written by
+    one), the model may not."""
+    committed, generated = _split(DEFAULT_MJCF.read_text()), _split(build_wam_mjcf())
+    assert committed[0] == generated[0], "run: python tools/make_model.py"
+    assert committed[1].shape == generated[1].shape, "run: python tools/make_model.py"
+    np.testing.assert_allclose(generated[1], committed[1], rtol=1e-12, atol=1e-14,
+                               err_msg="run: python tools/make_model.py")
 
 
 def test_reflected_rotor_inertia_through_the_differential():

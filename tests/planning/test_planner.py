@@ -195,20 +195,51 @@ def test_the_planner_stays_usable_after_failures(planner):
 
 def test_a_qp_workspace_that_osqp_rejects_is_rebuilt(planner):
     """Non-finite QP data never reaches OSQP, and a workspace whose factorisation failed is
-    dropped (the next solve sets it up again)."""
-    from juggle.planning.qp import CondensedQP
+    dropped (the next solve sets it up again): the spline QP and the condensed one."""
+    from juggle.planning.qp import QPData
+    from juggle.planning.spline import SplineMap
 
-    qp = planner.solver.qp
-    assert isinstance(qp, CondensedQP)
+    solver = planner.solver
+    problem = random_instances(CFG, 1, seed=3)[0]
+    plan = planner.plan(problem)
+    assert plan.ok
+    grid = plan.grid
+    sm = SplineMap(grid, planner.settings.jerk_weight)
+    states = plan.trajectory.states
+    qp = solver.qp
     n, m = qp.n, qp.m_nl
-    states = np.zeros((planner.settings.shape.n_intervals + 1, 12))
-    args = (np.eye(n), np.full(n, np.nan), np.zeros((m, n)), np.zeros(m), -np.ones(m),
-            np.ones(m), np.zeros(12), states, planner.solver.state_lo, planner.solver.state_hi,
-            np.zeros(n), planner.solver.jerk_max)
-    res = qp.solve(*args)
+    good = QPData(np.eye(n), np.zeros(n), np.zeros((m, n)), np.zeros(m), -np.ones(m),
+                  np.ones(m), states, solver.state_lo, solver.state_hi, plan.trajectory.jerks,
+                  solver.jerk_max)
+    qp.set_grid(sm, np.diag(solver.cost_hessian(sm)))
+    qp.set_warm(np.zeros(qp.n_rows))
+    from dataclasses import replace
+
+    res = qp.solve(replace(good, grad=np.full(n, np.nan)))
     assert not res.ok and res.status == "non-finite QP data"
-    good = (np.eye(n), np.zeros(n), *args[2:])
-    bad = (-np.eye(n), *good[1:])  # not convex: OSQP refuses it
-    res = qp.solve(*bad)
-    assert not res.ok and qp._solver is None
-    assert qp.solve(*good).ok  # a fresh workspace
+    res = qp.solve(replace(good, hess=-np.eye(n)))  # not convex: refused before OSQP
+    assert not res.ok and res.status == "Hessian not positive definite"
+    # a workspace whose update fails is dropped, and the next solve sets one up afresh
+    ext = qp._solver._solver
+
+    class Broken:
+        def __getattr__(self, name):
+            if name == "update_data_mat":
+                return lambda **kw: 1  # OSQP's exit flag of a failed factorisation
+            return getattr(ext, name)
+
+    qp._solver._solver = Broken()
+    res = qp.solve(replace(good, hess=2.0 * np.eye(n)))
+    assert not res.ok and "could not factorise" in res.status and qp._solver is None
+    qp.set_warm(np.zeros(qp.n_rows))
+    assert qp.solve(good).ok  # a fresh workspace
+    dense = solver.dense
+    jm = JerkMap(grid, planner.settings.jerk_weight)
+    dense.set_grid(jm.G, grid.h, np.diag(jm.hessian()))
+    nu = dense.n
+    args = (np.eye(nu), np.full(nu, np.nan), np.zeros((m, nu)), good, np.zeros(12))
+    res = dense.solve(*args)
+    assert not res.ok and res.status == "non-finite QP data"
+    res = dense.solve(-np.eye(nu), np.zeros(nu), np.zeros((m, nu)), good, np.zeros(12))
+    assert not res.ok and dense._solver is None
+    assert dense.solve(np.eye(nu), np.zeros(nu), np.zeros((m, nu)), good, np.zeros(12)).ok
