@@ -381,6 +381,21 @@ class PlannerConfig:
     )
     max_iterations: int = setting(80, "SQP iteration cap of a cold solve.", ge=1)
     max_iterations_warm: int = setting(8, "SQP iteration cap of a warm-started replan.", ge=1)
+    rti_tolerance: float = setting(
+        0.01, "Real-time iterations: a warm-started replan stops after the first full SQP "
+        "step that leaves no constraint violated by more than this fraction of its typical "
+        "magnitude (catch position 1 cm, speed 0.1 m/s, acceleration 1 m/s^2, landing point "
+        "1 cm, torque 10 N m, joint limits: 0.01 is 0.1 mm, 1 mm/s, 0.01 m/s^2, ...); from the "
+        "previous plan that is one iteration when the prediction moved a few mm. 0: replans "
+        "iterate to convergence like new plans.", ge=0, lt=1,
+    )
+    kernels: str = setting(
+        "auto", "How the planner evaluates the funnel kinematics and the torques with their "
+        "derivatives: compiled (C generated for the model, built once per machine with the "
+        "system's C compiler and cached; about 20x faster), numpy (no compiler needed), or "
+        "auto (compiled if it can be built, else numpy). Both give the same plans.",
+        choices=("auto", "compiled", "numpy"),
+    )
 
     def validate(self, prefix: str) -> None:
         if self.n_cone >= self.n_recovery:

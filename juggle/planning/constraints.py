@@ -29,9 +29,10 @@ dominate the QP by ten orders of magnitude; the faces are flat.
 
 :meth:`TaskRows.evaluate` returns the values, the Jacobian with respect to the stacked knot
 states ``(q, qd, qdd)`` of the K knots (columns ``12 i .. 12 i + 11`` for the i-th kinematic
-knot), and on request the Hessian of ``lambda . c``: exact for the kinematic rows (second
-derivatives of x, xd, xdd and e_h from :meth:`ChainKinematics.curvature`); the torque rows enter
-without their curvature (Pinocchio has no second-order RNEA derivatives in Python).
+knot), and on request the Hessian of ``lambda . c``: exact for the kinematic rows (from the
+per-knot values, Jacobians and weighted Hessians of :class:`~juggle.model.knots.KnotModel`,
+compiled or numpy); the torque rows enter without their curvature (Pinocchio has no
+second-order RNEA derivatives, and the numpy path must give the same plans).
 Units: [m], [m/s], [m/s^2], [N m]; times [s].
 """
 
@@ -41,8 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from juggle.model.chain import ChainKinematics, FunnelCurvature, FunnelMotion
-from juggle.model.dynamics import Dynamics
+from juggle.model.knots import EX, EY, EZ, N_KIN, TAU, XD, XDD, KnotModel, X
 from juggle.planning.grid import GridShape
 from juggle.planning.problem import TORQUE_MARGIN, CatchThrowProblem, PlannerSettings
 from juggle.planning.trajectory import NJ, NS
@@ -79,12 +79,10 @@ class TaskValues:
 class TaskRows:
     """The nonlinear rows for one grid shape and one set of settings."""
 
-    def __init__(self, shape: GridShape, settings: PlannerSettings, chain: ChainKinematics,
-                 dynamics: Dynamics) -> None:
+    def __init__(self, shape: GridShape, settings: PlannerSettings, knots: KnotModel) -> None:
         self.shape = shape
         self.settings = settings
-        self.chain = chain
-        self.dynamics = dynamics
+        self.model = knots
         self.knots = np.arange(shape.k_catch, shape.k_release + shape.n_cone + 1)
         self.n_knots = k = self.knots.size
         self.i_release = shape.k_release - shape.k_catch
@@ -167,47 +165,39 @@ class TaskRows:
         ``taus``: (n_cone,) times of the window knots after the release [s]. ``order``: 0
         values only, 1 with the Jacobian, 2 also the Hessian of ``lam . c`` (``lam``: (m,)).
         """
-        st, rows = self.settings, self.rows
-        q, qd, qdd = states[:, :NJ], states[:, NJ:2 * NJ], states[:, 2 * NJ:]
-        cv: FunnelCurvature | None = None
-        if order >= 2:
-            cv = self.chain.curvature(q, qd, qdd)
-            m = cv.motion
-        else:
-            m = self.chain.motion(q, qd, qdd, jacobians=order >= 1)
-        i_to, ic = self.i_release, self.i_cone
-        c = np.empty(self.n_rows)
-        c[rows.catch] = np.concatenate([m.x[0] - problem.catch, m.xd[0], m.xdd[0]])
-        u_in = incoming_direction(problem)
-        c[rows.align] = float(m.axis[0] @ u_in)
-        rel = m.xdd - GRAVITY  # (K, 3): specific force on a seated ball, reversed
-        n_carry = self.shape.n_carry
-        c[rows.carry] = (rel[:n_carry] * m.axis[:n_carry]).sum(axis=1)
-        big_t = st.flight_time
-        target = st.target if problem.target is None else problem.target
-        land = m.x[i_to] + m.xd[i_to] * big_t + 0.5 * GRAVITY * big_t**2
-        c[rows.release] = np.concatenate([rel[i_to], land - target])
-        tt = taus[:, None]
-        ball = m.x[i_to] + m.xd[i_to] * tt + 0.5 * GRAVITY * tt * tt  # (n_cone, 3)
-        d = ball - m.x[ic]
-        a = self._faces(m.axis[ic], m.lateral[ic])  # (n_cone, F, 3)
-        c[rows.cone] = (np.einsum("cfi,ci->cf", a, d) - taus[:, None] ** 2 * self._sep).ravel()
-        jac = np.zeros((self.n_rows, self.n_cols)) if order >= 1 else None
-        t0 = rows.torque.start
-        for i in range(self.n_knots):
-            if jac is None:
-                tau = self.dynamics.inverse(q[i], qd[i], qdd[i])
-            else:
-                tau, dq, dv, da = self.dynamics.inverse_derivatives(q[i], qd[i], qdd[i])
-                jac[t0 + NJ * i:t0 + NJ * (i + 1), NS * i:NS * (i + 1)] = np.hstack([dq, dv, da])
-            c[t0 + NJ * i:t0 + NJ * (i + 1)] = tau
-        if jac is None:
-            return TaskValues(c)
-        self._jacobian(jac, m, d, a, taus, u_in)
+        if order == 0:
+            v = self.model.values(states)
+            return TaskValues(self._values(v, taus, problem)[0])
+        v, jv = self.model.jacobians(states)
+        c, d, faces = self._values(v, taus, problem)
+        jac = self._jacobian(v, jv, d, faces, taus, problem)
         if order < 2:
             return TaskValues(c, jac)
-        assert cv is not None and lam is not None
-        return TaskValues(c, jac, self._hessian(cv, d, a, taus, lam, u_in))
+        assert lam is not None
+        return TaskValues(c, jac, self._hessian(states, v, jv, d, faces, taus, lam, problem))
+
+    def _values(self, v: np.ndarray, taus: np.ndarray, problem: CatchThrowProblem
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row values (m,), the ball's offsets d (n_cone, 3) from the funnel at the window
+        knots, and the pyramid's faces there (n_cone, F, 3), from the knot values (K, 22)."""
+        st, rows = self.settings, self.rows
+        i_to, ic = self.i_release, self.i_cone
+        c = np.empty(self.n_rows)
+        c[rows.catch] = np.concatenate([v[0, X] - problem.catch, v[0, XD], v[0, XDD]])
+        c[rows.align] = float(v[0, EZ] @ incoming_direction(problem))
+        n_carry = self.shape.n_carry
+        c[rows.carry] = ((v[:n_carry, XDD] - GRAVITY) * v[:n_carry, EZ]).sum(axis=1)
+        big_t = st.flight_time
+        target = st.target if problem.target is None else problem.target
+        land = v[i_to, X] + v[i_to, XD] * big_t + 0.5 * GRAVITY * big_t**2
+        c[rows.release] = np.concatenate([v[i_to, XDD] - GRAVITY, land - target])
+        tt = taus[:, None]
+        ball = v[i_to, X] + v[i_to, XD] * tt + 0.5 * GRAVITY * tt * tt  # (n_cone, 3)
+        d = ball - v[ic, X]
+        faces = self._faces(v[ic, EZ], np.stack([v[ic, EX], v[ic, EY]], axis=1))
+        c[rows.cone] = (np.einsum("cfi,ci->cf", faces, d) - tt**2 * self._sep).ravel()
+        c[rows.torque] = v[:, TAU].ravel()
+        return c, d, faces
 
     def _faces(self, ez: np.ndarray, lateral: np.ndarray) -> np.ndarray:
         """Face vectors a_f (..., F, 3) from the axes e_h (..., 3) and e_x, e_y (..., 2, 3)."""
@@ -215,112 +205,94 @@ class TaskRows:
                 - self._cos_f[:, None] * lateral[..., None, 0, :]
                 - self._sin_f[:, None] * lateral[..., None, 1, :])
 
-    def _face_jacobian(self, axis_q: np.ndarray, lateral_q: np.ndarray) -> np.ndarray:
-        """d a_f / dq (F, 3, 4) at one knot from d e_h / dq (3, 4) and d (e_x, e_y) / dq."""
-        return (self._kap_f[:, None, None] * axis_q[None]
-                - self._cos_f[:, None, None] * lateral_q[None, 0]
-                - self._sin_f[:, None, None] * lateral_q[None, 1])
+    def _face_jacobians(self, jv: np.ndarray) -> np.ndarray:
+        """d a_f / ds (n_cone, F, 3, 12) at the window knots."""
+        jc = jv[self.i_cone]
+        return (self._kap_f[None, :, None, None] * jc[:, None, EZ]
+                - self._cos_f[None, :, None, None] * jc[:, None, EX]
+                - self._sin_f[None, :, None, None] * jc[:, None, EY])
 
-    def _jacobian(self, jac: np.ndarray, m: FunnelMotion, d: np.ndarray, a: np.ndarray,
-                  taus: np.ndarray, u_in: np.ndarray) -> None:
+    def _jacobian(self, v: np.ndarray, jv: np.ndarray, d: np.ndarray, faces: np.ndarray,
+                  taus: np.ndarray, problem: CatchThrowProblem) -> np.ndarray:
         st, rows, i_to = self.settings, self.rows, self.i_release
-        assert m.x_q is not None and m.xd_q is not None and m.xd_qd is not None
-        assert m.xdd_q is not None and m.xdd_qd is not None and m.xdd_qdd is not None
-        assert m.axis_q is not None and m.lateral_q is not None
+        k = self.n_knots
+        jac = np.zeros((self.n_rows, k, NS))
         r = rows.catch.start
-        jac[r:r + 3, 0:NJ] = m.x_q[0]
-        jac[r + 3:r + 6, 0:NJ], jac[r + 3:r + 6, NJ:2 * NJ] = m.xd_q[0], m.xd_qd[0]
-        jac[r + 6:r + 9, :NS] = np.hstack([m.xdd_q[0], m.xdd_qd[0], m.xdd_qdd[0]])
-        jac[rows.align.start, 0:NJ] = u_in @ m.axis_q[0]
-        for i in range(self.shape.n_carry):
-            rel = m.xdd[i] - GRAVITY
-            row = rows.carry.start + i
-            jac[row, NS * i:NS * i + NJ] = rel @ m.axis_q[i] + m.axis[i] @ m.xdd_q[i]
-            jac[row, NS * i + NJ:NS * i + 2 * NJ] = m.axis[i] @ m.xdd_qd[i]
-            jac[row, NS * i + 2 * NJ:NS * (i + 1)] = m.axis[i] @ m.xdd_qdd[i]
-        r, c0, big_t = rows.release.start, NS * i_to, st.flight_time
-        jac[r:r + 3, c0:c0 + NS] = np.hstack([m.xdd_q[i_to], m.xdd_qd[i_to], m.xdd_qdd[i_to]])
-        jac[r + 3:r + 6, c0:c0 + NJ] = m.x_q[i_to] + big_t * m.xd_q[i_to]
-        jac[r + 3:r + 6, c0 + NJ:c0 + 2 * NJ] = big_t * m.xd_qd[i_to]
-        nf = self.n_facets
-        for j, i in enumerate(self.i_cone):
-            rr, tau = slice(rows.cone.start + nf * j, rows.cone.start + nf * (j + 1)), taus[j]
-            aj = a[j]  # (F, 3) = dc / dd
-            jac[rr, c0:c0 + NJ] = aj @ (m.x_q[i_to] + tau * m.xd_q[i_to])
-            jac[rr, c0 + NJ:c0 + 2 * NJ] = aj @ (tau * m.xd_qd[i_to])
-            da = self._face_jacobian(m.axis_q[i], m.lateral_q[i])  # (F, 3, 4)
-            jac[rr, NS * i:NS * i + NJ] = -aj @ m.x_q[i] + np.einsum("i,fil->fl", d[j], da)
+        jac[r:r + 9, 0] = np.concatenate([jv[0, X], jv[0, XD], jv[0, XDD]])
+        jac[rows.align.start, 0] = incoming_direction(problem) @ jv[0, EZ]
+        n_carry = self.shape.n_carry
+        idx = np.arange(n_carry)
+        rel = v[:n_carry, XDD] - GRAVITY
+        jac[rows.carry.start + idx, idx] = (np.einsum("ni,nis->ns", rel, jv[:n_carry, EZ])
+                                            + np.einsum("ni,nis->ns", v[:n_carry, EZ],
+                                                        jv[:n_carry, XDD]))
+        r, big_t = rows.release.start, st.flight_time
+        jac[r:r + 3, i_to] = jv[i_to, XDD]
+        jac[r + 3:r + 6, i_to] = jv[i_to, X] + big_t * jv[i_to, XD]
+        nf, nc = self.n_facets, self.shape.n_cone
+        ic = np.array(self.i_cone)
+        d_to = jv[i_to, X][None] + taus[:, None, None] * jv[i_to, XD][None]  # (nc, 3, 12)
+        cone = jac[rows.cone].reshape(nc, nf, k, NS)
+        cone[:, :, i_to] = np.einsum("cfi,cis->cfs", faces, d_to)
+        da = self._face_jacobians(jv)  # (nc, F, 3, 12)
+        cone[np.arange(nc), :, ic] = (-np.einsum("cfi,cis->cfs", faces, jv[ic, X])
+                                      + np.einsum("ci,cfis->cfs", d, da))
+        jac[rows.cone] = cone.reshape(nc * nf, k, NS)
+        t0 = rows.torque.start
+        tq = jac[t0:].reshape(k, NJ, k, NS)
+        tq[np.arange(k), :, np.arange(k)] = jv[:, TAU]
+        jac[t0:] = tq.reshape(k * NJ, k, NS)
+        return jac.reshape(self.n_rows, k * NS)
 
-    def _hessian(self, cv: FunnelCurvature, d: np.ndarray, a: np.ndarray, taus: np.ndarray,
-                 lam: np.ndarray, u_in: np.ndarray) -> np.ndarray:
-        """Hessian of ``lam . c`` over the stacked knot states (torque rows left out)."""
-        st, rows, m = self.settings, self.rows, cv.motion
-        assert m.x_q is not None and m.xdd_q is not None and m.xdd_qd is not None
-        assert m.xdd_qdd is not None and m.axis_q is not None and m.xd_qd is not None
-        assert m.xd_q is not None and m.lateral_q is not None
+    def _hessian(self, states: np.ndarray, v: np.ndarray, jv: np.ndarray, d: np.ndarray,
+                 faces: np.ndarray, taus: np.ndarray, lam: np.ndarray,
+                 problem: CatchThrowProblem) -> np.ndarray:
+        """Hessian of ``lam . c`` over the stacked knot states (torque rows left out): the
+        per-knot weighted second derivatives, plus the cross terms of the rows that are
+        products (carry: (xdd - g) . e_h; cone: a_f . d)."""
+        st, rows = self.settings, self.rows
         k, i_to = self.n_knots, self.i_release
-        # weights of x, xd, xdd, e_h and (e_x, e_y) per knot:
-        # lam . c = sum wx.x + wv.xd + wa.xdd + we.e_h + wl.(e_x, e_y)
-        wx, wv, wa, we = (np.zeros((k, 3)) for _ in range(4))
-        wl = np.zeros((k, 2, 3))
+        ic = np.array(self.i_cone)
+        # weights of x, xd, xdd, e_h, e_x, e_y per knot: lam . c = sum w . (knot values) + ..
+        w = np.zeros((k, N_KIN))
         lc = lam[rows.catch]
-        wx[0], wv[0], wa[0] = lc[0:3], lc[3:6], lc[6:9]
-        we[0] += lam[rows.align.start] * u_in
-        mu = np.zeros(k)
-        mu[:self.shape.n_carry] = lam[rows.carry]
-        wa += mu[:, None] * m.axis
-        we += mu[:, None] * (m.xdd - GRAVITY)
+        w[0, X], w[0, XD], w[0, XDD] = lc[0:3], lc[3:6], lc[6:9]
+        w[0, EZ] += lam[rows.align.start] * incoming_direction(problem)
+        n_carry = self.shape.n_carry
+        mu = lam[rows.carry]
+        w[:n_carry, XDD] += mu[:, None] * v[:n_carry, EZ]
+        w[:n_carry, EZ] += mu[:, None] * (v[:n_carry, XDD] - GRAVITY)
         lr = lam[rows.release]
-        wa[i_to] += lr[0:3]
-        wx[i_to] += lr[3:6]
-        wv[i_to] += st.flight_time * lr[3:6]
+        w[i_to, XDD] += lr[0:3]
+        w[i_to, X] += lr[3:6]
+        w[i_to, XD] += st.flight_time * lr[3:6]
         nu = lam[rows.cone].reshape(len(self.i_cone), self.n_facets)  # (n_cone, F)
-        w_cone = np.einsum("cf,cfi->ci", nu, a)  # sum_f nu_f a_f: d (lam . c) / d d
-        for j, i in enumerate(self.i_cone):
-            # d = x_TO + tau xd_TO + ... - x_i, so w . d2 d splits onto the two knots
-            wx[i_to] += w_cone[j]
-            wv[i_to] += taus[j] * w_cone[j]
-            wx[i] -= w_cone[j]
-            # a_f is linear in the frame axes: sum_f nu_f d . d2 a_f
-            we[i] += (nu[j] @ self._kap_f) * d[j]
-            wl[i, 0] -= (nu[j] @ self._cos_f) * d[j]
-            wl[i, 1] -= (nu[j] @ self._sin_f) * d[j]
-        hq = cv.x_qq  # (K, 3, 4, 4) position Hessian H
-        blocks = np.zeros((k, NS, NS))
-        qq = (np.einsum("ni,nilj->nlj", wx, hq) + np.einsum("ni,nilj->nlj", wv, cv.xd_qq)
-              + np.einsum("ni,nilj->nlj", wa, cv.xdd_qq)
-              + np.einsum("ni,nilj->nlj", we, cv.axis_qq)
-              + np.einsum("nai,nailj->nlj", wl, cv.lateral_qq))
-        q_qd = np.einsum("ni,nilj->nlj", wv, hq) + np.einsum("ni,nilj->nlj", wa, cv.xdd_qqd)
-        q_qdd = np.einsum("ni,nilj->nlj", wa, hq)
-        qd_qd = 2.0 * q_qdd
-        blocks[:, :NJ, :NJ] = qq
-        blocks[:, :NJ, NJ:2 * NJ] = q_qd
-        blocks[:, NJ:2 * NJ, :NJ] = q_qd.transpose(0, 2, 1)
-        blocks[:, :NJ, 2 * NJ:] = q_qdd
-        blocks[:, 2 * NJ:, :NJ] = q_qdd.transpose(0, 2, 1)
-        blocks[:, NJ:2 * NJ, NJ:2 * NJ] = qd_qd
+        w_cone = np.einsum("cf,cfi->ci", nu, faces)  # sum_f nu_f a_f: d (lam . c) / d d
+        w[i_to, X] += w_cone.sum(axis=0)
+        w[i_to, XD] += (taus[:, None] * w_cone).sum(axis=0)
+        np.subtract.at(w[:, X], ic, w_cone)
+        # a_f is linear in the frame axes: sum_f nu_f d . d2 a_f
+        nk, nc_, ns_ = nu @ self._kap_f, nu @ self._cos_f, nu @ self._sin_f
+        np.add.at(w[:, EZ], ic, nk[:, None] * d)
+        np.subtract.at(w[:, EX], ic, nc_[:, None] * d)
+        np.subtract.at(w[:, EY], ic, ns_[:, None] * d)
+        blocks = self.model.weighted_hessians(states, w)  # (K, 12, 12)
         # carry: the product (xdd - g) . e also curves through d xdd^T d e + d e^T d xdd
-        for i in range(self.shape.n_carry):
-            gx = np.hstack([m.xdd_q[i], m.xdd_qd[i], m.xdd_qdd[i]])  # (3, 12)
-            ge = np.zeros((3, NS))
-            ge[:, :NJ] = m.axis_q[i]
-            cross = mu[i] * (gx.T @ ge)
-            blocks[i] += cross + cross.T
-        hess = np.zeros((self.n_cols, self.n_cols))
-        for i in range(k):
-            hess[NS * i:NS * (i + 1), NS * i:NS * (i + 1)] = blocks[i]
-        # cone: sum_f nu_f (D^T da_f + da_f^T D) over (q_TO, qd_TO, q_i), D = d d / d(...)
-        c0 = NS * i_to
+        jx, je = jv[:n_carry, XDD], jv[:n_carry, EZ]
+        cross = mu[:, None, None] * np.einsum("nis,nit->nst", jx, je)
+        blocks[:n_carry] += cross + cross.transpose(0, 2, 1)
+        hess = np.zeros((k, NS, k, NS))
+        hess[np.arange(k), :, np.arange(k)] = blocks
+        # cone: sum_f nu_f (D^T da_f + da_f^T D), D = d d / d(s_TO, s_i), da_f on s_i only
+        da = np.einsum("cf,cfis->cis", nu, self._face_jacobians(jv))  # (n_cone, 3, 12)
+        d_to = jv[i_to, X][None] + taus[:, None, None] * jv[i_to, XD][None]  # (nc, 3, 12)
+        to_i = np.einsum("cis,cit->cst", d_to, da)  # (nc, 12, 12): block (TO, i)
+        i_i = -np.einsum("cis,cit->cst", jv[ic, X], da)
         for j, i in enumerate(self.i_cone):
-            tau = taus[j]
-            dmat = np.hstack([m.x_q[i_to] + tau * m.xd_q[i_to], tau * m.xd_qd[i_to], -m.x_q[i]])
-            da = np.einsum("f,fil->il", nu[j], self._face_jacobian(m.axis_q[i], m.lateral_q[i]))
-            amat = np.hstack([np.zeros((3, 2 * NJ)), da])
-            local = dmat.T @ amat
-            idx = np.concatenate([np.arange(c0, c0 + 2 * NJ), np.arange(NS * i, NS * i + NJ)])
-            hess[np.ix_(idx, idx)] += local + local.T
-        return hess
+            hess[i_to, :, i] += to_i[j]
+            hess[i, :, i_to] += to_i[j].T
+            hess[i, :, i] += i_i[j] + i_i[j].T
+        return hess.reshape(k * NS, k * NS)
 
 
 def incoming_direction(problem: CatchThrowProblem) -> np.ndarray:

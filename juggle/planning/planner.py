@@ -4,7 +4,8 @@
 initial guess (cold: joint-space quintics through an inverse-kinematics catch pose and a release
 velocity that reaches the target; warm: the previous plan resampled on the re-timed grid), runs
 the SQP and checks the result densely. A plan comes back as a :class:`Plan` whose ``status`` says
-``converged``, ``iteration_cap`` (with the remaining violation) or ``failed``; only a plan that
+``converged``, ``real_time`` (a replan stopped by the real-time tolerance), ``iteration_cap``
+(with the remaining violation) or ``failed``; only a plan that
 passed the dense limit check has a ``trajectory`` (a failed one never reaches the controller).
 """
 
@@ -20,13 +21,21 @@ from scipy.optimize import least_squares
 from juggle.model.chain import ChainKinematics
 from juggle.model.dynamics import Dynamics
 from juggle.model.kinematics import Kinematics
+from juggle.model.knots import KnotModel
 from juggle.model.robot import RobotModel
 from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows
 from juggle.planning.grid import TimeGrid, make_grid
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings, problem_error
 from juggle.planning.spline import SplineMap
-from juggle.planning.sqp import CONVERGED, FAILED, ITERATION_CAP, SolveStats, SQPSolver
+from juggle.planning.sqp import (
+    CONVERGED,
+    FAILED,
+    ITERATION_CAP,
+    REAL_TIME,
+    SolveStats,
+    SQPSolver,
+)
 from juggle.planning.trajectory import NJ, NS, JointTrajectory
 from juggle.planning.transcription import Transcription
 from juggle.planning.verify import Verification, verify
@@ -38,7 +47,8 @@ class Plan:
     """A planner result.
 
     Attributes:
-        status: ``converged``, ``iteration_cap`` or ``failed``. trajectory: the plan for the
+        status: ``converged``, ``real_time``, ``iteration_cap`` or ``failed``. trajectory: the
+        plan for the
         controller, or None when it failed (or failed the dense check). grid: knot times.
         stats: solve statistics. verification: the dense check. release: ball position and
         velocity at release [m, m/s], (3,) each. problem: what was solved.
@@ -79,7 +89,8 @@ class Planner:
         self.chain = ChainKinematics(robot)
         self.kin = Kinematics(robot)
         self.dyn = Dynamics(robot)
-        self.rows = TaskRows(settings.shape, settings, self.chain, self.dyn)
+        self.knots = KnotModel(robot, settings.kernels)
+        self.rows = TaskRows(settings.shape, settings, self.knots)
         self.tr = Transcription(settings.shape, settings, self.rows)
         self.solver = SQPSolver(self.rows, settings)
 
@@ -130,7 +141,9 @@ class Planner:
         sm = SplineMap(grid, self.settings.jerk_weight)
         c0 = sm.from_states(JerkMap(grid, self.settings.jerk_weight).states(
             problem.start_state, u0))
-        res = self.solver.solve(problem, grid, c0, cap, lam0=lam0, warm=is_warm)
+        rti = self.settings.rti_tolerance if is_warm and self.settings.rti_tolerance > 0 else None
+        res = self.solver.solve(problem, grid, c0, cap, lam0=lam0, warm=is_warm,
+                                stop_violation=rti)
         stats = res.stats
         if stats.status == FAILED or not np.all(np.isfinite(res.states)):
             return self._failed(problem, grid, stats.message or "no finite solution", start,
@@ -139,7 +152,7 @@ class Planner:
             grid.knots.copy(), res.states.copy(), res.jerks.copy(), grid.t_catch,
             grid.t_release)
         assert traj is not None
-        check = verify(traj, problem, self.settings, self.kin, self.dyn, chain=self.chain)
+        check = verify(traj, problem, self.settings, self.kin, self.dyn, knots=self.knots)
         rel = self.kin.state(*np.split(res.states[self.settings.shape.k_release], 3))
         release = (rel.x, rel.xd)
         status = stats.status
@@ -281,4 +294,4 @@ def _with(stats: SolveStats, **changes: object) -> SolveStats:
     return replace(stats, **changes)  # type: ignore[arg-type]
 
 
-__all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "Plan", "Planner"]
+__all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "REAL_TIME", "Plan", "Planner"]

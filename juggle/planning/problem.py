@@ -53,6 +53,8 @@ class PlannerSettings:
     optimality_tolerance: float
     max_iterations: int
     max_iterations_warm: int
+    kernels: str = "auto"
+    rti_tolerance: float = 0.0
 
     @property
     def cone_slope(self) -> float:
@@ -80,6 +82,7 @@ class PlannerSettings:
             limits=JointLimits.from_config(cfg.robot.limits), tolerance=p.tolerance,
             optimality_tolerance=p.optimality_tolerance,
             max_iterations=p.max_iterations, max_iterations_warm=p.max_iterations_warm,
+            kernels=p.kernels, rti_tolerance=p.rti_tolerance,
         )
 
 

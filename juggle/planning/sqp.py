@@ -29,10 +29,11 @@ keeps the start state, the end state and the continuity rows. Each iteration:
 
 It stops ``converged`` when the largest constraint violation is at most ``tolerance`` (physical
 units of each row: m, m/s, m/s^2, N m, rad) and the QP predicts a cost change below
-``optimality_tolerance`` relative to the cost; at the iteration cap (``iteration_cap``, with the
-remaining violation in the statistics); or ``failed`` when no QP step or no acceptable step is
-found. A real-time iteration (a replan) asks for at most a few iterations and may stop earlier
-at a looser ``stop_violation``: see :meth:`SQPSolver.solve`.
+``optimality_tolerance`` relative to the cost; ``real_time`` when asked for real-time
+iterations (a replan from the previous plan) and a full step left no violation above
+``stop_violation`` (relative to each row's typical magnitude); at the iteration cap
+(``iteration_cap``, with the remaining violation in the statistics); or ``failed`` when no QP
+step or no acceptable step is found.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ from juggle.planning.spline import DEGREE, SplineMap
 from juggle.planning.trajectory import NJ, NS
 
 CONVERGED = "converged"
+REAL_TIME = "real_time"  # a replan that met the real-time tolerance, not iterated to optimality
 ITERATION_CAP = "iteration_cap"
 FAILED = "failed"
 
@@ -210,6 +212,7 @@ class SQPSolver:
         self._dense_grid_set = [False, False]
         self._warm = False
         self._dense_inexact = False
+        self._scaled_max = np.inf
         self._how = ""
 
     def reset(self) -> None:
@@ -241,7 +244,8 @@ class SQPSolver:
 
     def _violations(self, states: np.ndarray, jerks: np.ndarray, c: np.ndarray,
                     lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
-        """(sum of scaled violations, largest physical violation) of every constraint."""
+        """(sum of scaled violations, largest physical violation) of every constraint; the
+        largest scaled one is kept in :attr:`_scaled_max` (the real-time test)."""
         nl = np.maximum(lo - c, 0.0) + np.maximum(c - hi, 0.0)
         inner = states[1:-1]
         box = np.maximum(self.state_lo - inner, 0.0) + np.maximum(inner - self.state_hi, 0.0)
@@ -250,8 +254,10 @@ class SQPSolver:
         box = np.hstack([box, np.maximum(hlo - pts, 0.0) + np.maximum(pts - hhi, 0.0)])
         scale = np.concatenate([self.state_scale, self.hull_scale])
         jerk = np.maximum(np.abs(jerks) - self.jerk_max, 0.0)
-        scaled = (float((nl / self.merit_scale).sum()) + float((box / scale).sum())
-                  + float((jerk / self.jerk_max).sum()))
+        nl_s, box_s, jerk_s = nl / self.merit_scale, box / scale, jerk / self.jerk_max
+        scaled = float(nl_s.sum()) + float(box_s.sum()) + float(jerk_s.sum())
+        self._scaled_max = max(float(nl_s.max(initial=0.0)), float(box_s.max(initial=0.0)),
+                               float(jerk_s.max(initial=0.0)))
         phys = max(float(nl.max(initial=0.0)), float(box.max(initial=0.0)),
                    float(jerk.max(initial=0.0)))
         return scaled, phys
@@ -364,8 +370,8 @@ class SQPSolver:
         and the active set with (a replan); ``warm``: keep the QPs' warm starts from the
         previous solve. ``stop_violation``: a real-time iteration stops, without the
         optimality test, after the first full step that leaves no violation above this
-        (physical units; the status is then ``iteration_cap`` unless the optimality test
-        holds too)."""
+        (physical units; the status is then ``real_time`` unless the optimality test holds
+        too)."""
         st, rows = self.settings, self.rows
         start = time.perf_counter()
         sm = SplineMap(grid, st.jerk_weight)
@@ -461,7 +467,8 @@ class SQPSolver:
                     and abs(first_order) <= st.optimality_tolerance * max(1.0, f)):
                 status = CONVERGED
                 break
-            if stop_violation is not None and alpha == 1.0 and v_max <= stop_violation:
+            if stop_violation is not None and alpha == 1.0 and self._scaled_max <= stop_violation:
+                status = REAL_TIME
                 break
             if it < max_iterations:  # derivatives for the next iteration
                 vals = rows.evaluate(states[rows.knots], taus, problem, order=2, lam=lam)
@@ -645,4 +652,5 @@ def _is_pd(m: np.ndarray) -> bool:
     return True
 
 
-__all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "SQPResult", "SQPSolver", "SolveStats"]
+__all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "REAL_TIME", "SQPResult", "SQPSolver",
+           "SolveStats"]

@@ -16,6 +16,7 @@ import numpy as np
 from juggle.model.chain import ChainKinematics
 from juggle.model.dynamics import Dynamics
 from juggle.model.kinematics import Kinematics
+from juggle.model.knots import EZ, TAU, XD, XDD, KnotModel, X
 from juggle.planning.constraints import incoming_direction
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from juggle.planning.trajectory import NJ, JointTrajectory
@@ -84,12 +85,13 @@ def carry_requirement(t: np.ndarray, traj: JointTrajectory,
 
 def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerSettings,
            kin: Kinematics, dyn: Dynamics, step: float = 0.002,
-           chain: ChainKinematics | None = None) -> Verification:
+           chain: ChainKinematics | None = None, knots: KnotModel | None = None) -> Verification:
     """Check ``traj`` densely against ``problem`` and the limits, sampled every ``step`` [s]
-    and at every knot. ``chain``: the batched kinematics of the same robot (made from
-    ``kin``'s model if not given)."""
-    if chain is None:
-        chain = ChainKinematics(kin.robot)
+    and at every knot. ``knots``: the kernels that evaluate the funnel and the torques at the
+    samples (numpy ones on ``kin``'s model if not given; ``chain`` is not used and kept for
+    callers of the older signature)."""
+    if knots is None:
+        knots = KnotModel(kin.robot, "numpy")
     lim = settings.limits
     t = np.unique(np.concatenate([np.arange(traj.t_start, traj.t_end, step), traj.knots]))
     # evaluate inside each interval (knot times sample the interval they start)
@@ -101,46 +103,48 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     ex["acceleration"] = float(np.max(np.abs(qdd) / lim.qdd_max - 1.0))
     ex["jerk"] = float(np.max(np.abs(traj.jerks) / lim.qddd_max - 1.0))
     t_to, t_td = traj.t_release, traj.t_catch
+    # one evaluation of the funnel and the torques from the catch to the end of the release
+    # window (with the exact catch and release instants added)
     window = (t >= t_td) & (t <= t_to + settings.cone_time + 1e-9)
-    taus = np.array([dyn.inverse(q[i], qd[i], qdd[i]) for i in np.flatnonzero(window)])
-    ex["torque"] = float(np.max(np.abs(taus) / lim.tau_max - 1.0)) if taus.size else -1.0
+    tw = np.concatenate([[t_td, t_to], t[window]])
+    qw, qdw, qddw, _ = traj.sample_many(tw)
+    v = knots.values(np.hstack([qw, qdw, qddw]))
+    catch, rel, v = v[0], v[1], v[2:]
+    tw = tw[2:]
+    ex["torque"] = (float(np.max(np.abs(v[:, TAU]) / lim.tau_max - 1.0)) if v.shape[0]
+                    else -1.0)
     # task constraints
-    at = {name: kin.state(*traj.sample(tt)) for name, tt in (("td", t_td), ("to", t_to))}
-    catch = at["td"]
-    ex["catch_position"] = float(np.linalg.norm(catch.x - problem.catch))
-    ex["catch_velocity"] = float(np.linalg.norm(catch.xd))
-    ex["catch_acceleration"] = float(np.linalg.norm(catch.xdd))
-    rel = at["to"]
-    ex["release_acceleration"] = float(np.linalg.norm(rel.xdd - GRAVITY))
+    ex["catch_position"] = float(np.linalg.norm(catch[X] - problem.catch))
+    ex["catch_velocity"] = float(np.linalg.norm(catch[XD]))
+    ex["catch_acceleration"] = float(np.linalg.norm(catch[XDD]))
+    ex["release_acceleration"] = float(np.linalg.norm(rel[XDD] - GRAVITY))
     target = settings.target if problem.target is None else problem.target
     big_t = settings.flight_time
-    land = rel.x + rel.xd * big_t + 0.5 * GRAVITY * big_t**2
+    land = rel[X] + rel[XD] * big_t + 0.5 * GRAVITY * big_t**2
     ex["release_target"] = float(np.linalg.norm(land - target))
     # carry: at least carry_requirement (the ball seated)
-    carry = (t >= t_td) & (t < t_to)
-    cone = (t > t_to + 1e-6) & (t <= t_to + settings.cone_time + 1e-9)
-    both = carry | cone
-    m = chain.motion(q[both], qd[both], qdd[both], jacobians=False)
-    in_carry = carry[both]
-    seat = ((m.xdd[in_carry] - GRAVITY) * m.axis[in_carry]).sum(axis=1)
-    need = carry_requirement(t[carry], traj, settings)
+    carry = (tw >= t_td) & (tw < t_to)
+    cone = (tw > t_to + 1e-6) & (tw <= t_to + settings.cone_time + 1e-9)
+    seat = ((v[carry][:, XDD] - GRAVITY) * v[carry][:, EZ]).sum(axis=1)
+    need = carry_requirement(tw[carry], traj, settings)
     ex["carry"] = float(np.max(need - seat)) if seat.size else -np.inf
-    tau = (t[cone] - t_to)[:, None]
-    ball = rel.x + rel.xd * tau + 0.5 * GRAVITY * tau * tau
-    d = ball - m.x[~in_carry]
+    tau = (tw[cone] - t_to)[:, None]
+    ball = rel[X] + rel[XD] * tau + 0.5 * GRAVITY * tau * tau
+    d = ball - v[cone][:, X]
+    axis = v[cone][:, EZ]
     dist = np.linalg.norm(d, axis=1)
     apart = dist > _APART  # closer, the direction from the funnel to the ball is round-off
-    cos = (d[apart] * m.axis[~in_carry][apart]).sum(axis=1) / dist[apart]
+    cos = (d[apart] * axis[apart]).sum(axis=1) / dist[apart]
     angle = np.arccos(np.clip(cos, -1.0, 1.0))
     ex["cone"] = float(np.max(angle - np.arccos(settings.cos_cone))) if angle.size else -np.inf
-    rise = (d * m.axis[~in_carry]).sum(axis=1)  # how far the ball is above the funnel origin
+    rise = (d * axis).sum(axis=1)  # how far the ball is above the funnel origin
     need_rise = 0.5 * settings.release_separation * tau[:, 0] ** 2
     ex["separation"] = float(np.max(need_rise - rise)) if rise.size else -np.inf
     if problem.incoming is None:
         ex["catch_alignment"] = -np.inf
     else:
-        axis_td = kin.pose(traj.sample(t_td)[0]).axis
-        ex["catch_alignment"] = float(settings.cos_align - axis_td @ incoming_direction(problem))
+        ex["catch_alignment"] = float(settings.cos_align - catch[EZ]
+                                      @ incoming_direction(problem))
     end = traj.states[-1]
     ex["rest"] = float(max(np.abs(end[:NJ] - settings.rest_q).max(), np.abs(end[NJ:]).max()))
     return Verification(ex, int(t.size))

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from juggle.config import load_config
-from juggle.model.chain import ChainKinematics
-from juggle.model.dynamics import Dynamics
+from juggle.model.knots import KnotModel
 from juggle.planning.constraints import TaskRows
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from tests.conftest import random_states
@@ -13,10 +12,10 @@ from tests.conftest import random_states
 CFG = load_config()
 
 
-@pytest.fixture(scope="module")
-def rows(robot):
+@pytest.fixture(scope="module", params=["compiled", "numpy"])
+def rows(robot, request):
     st = PlannerSettings.from_config(CFG)
-    return TaskRows(st.shape, st, ChainKinematics(robot), Dynamics(robot))
+    return TaskRows(st.shape, st, KnotModel(robot, request.param))
 
 
 def _point(robot, rows, rng):

@@ -20,7 +20,9 @@ N_INSTANCES = 20  # the issue: at least 20 random instances against IPOPT
 
 @pytest.fixture(scope="module")
 def planner(robot):
-    return Planner(robot, PlannerSettings.from_config(CFG))
+    planner = Planner(robot, PlannerSettings.from_config(CFG))
+    assert planner.knots.backend == "compiled", planner.knots.reason  # CI has a C compiler
+    return planner
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +135,19 @@ def test_sqp_matches_ipopt_on_the_same_nlp(paper_planner, paper_solved, robot):
             assert again.success and abs(again.cost - plan.stats.cost) <= 1e-4 * res.cost
         compared += 1
     assert compared >= 20
+
+
+def test_the_numpy_kernels_give_the_same_plans(robot, solved):
+    """The compiled kernels (the default where a C compiler exists) and the numpy ones: the
+    same trajectory, to rounding, from the same problem."""
+    numpy_planner = Planner(robot, PlannerSettings.from_config(
+        load_config(None, ["planner.kernels=numpy"])))
+    assert numpy_planner.knots.backend == "numpy"
+    for problem, plan in solved[:3]:
+        other = numpy_planner.plan(problem)
+        assert other.status == plan.status
+        np.testing.assert_allclose(other.trajectory.states, plan.trajectory.states,
+                                   rtol=1e-6, atol=1e-7)
 
 
 def test_a_catch_out_of_reach_fails_without_a_trajectory(planner):
