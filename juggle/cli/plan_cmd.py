@@ -101,11 +101,7 @@ def _compare(robot, settings, planner, problem, plan) -> dict:
         raise JuggleError(str(exc)) from exc
     grid = planner.grid_for(problem)
     ref = ReferenceSolver(robot, settings)
-    u0 = planner.fit_jerks(problem, grid, planner.initial_states(problem, grid))
-    from juggle.planning.condensing import JerkMap
-
-    jm = JerkMap(grid, settings.jerk_weight)
-    z0 = planner.tr.join(jm.states(problem.start_state, u0), u0)
+    z0 = planner.tr.join(*planner.initial_guess(problem, grid))
     res = ref.solve(problem, grid, z0)
     out = {"status": res.status, "cost": res.cost, "iterations": res.iterations,
            "total_ms": 1e3 * res.time,

@@ -381,13 +381,21 @@ class PlannerConfig:
     )
     max_iterations: int = setting(80, "SQP iteration cap of a cold solve.", ge=1)
     max_iterations_warm: int = setting(8, "SQP iteration cap of a warm-started replan.", ge=1)
+    max_step: float = setting(
+        0.3, "Largest move of a B-spline control point in one SQP iteration of a new plan "
+        "[rad] (a trust region: the first full steps from the cold guess are otherwise ~1 rad, "
+        "and they decide which of the arm's redundant configurations the plan ends in; at 0.3 "
+        "the SQP finds IPOPT's minimum or a better one on 98-100 % of the benchmark's "
+        "instances, without it on 86-90 %). 0: no limit.", ge=0,
+    )
     rti_tolerance: float = setting(
         0.01, "Real-time iterations: a warm-started replan stops after the first full SQP "
-        "step that leaves no constraint violated by more than this fraction of its typical "
-        "magnitude (catch position 1 cm, speed 0.1 m/s, acceleration 1 m/s^2, landing point "
-        "1 cm, torque 10 N m, joint limits: 0.01 is 0.1 mm, 1 mm/s, 0.01 m/s^2, ...); from the "
-        "previous plan that is one iteration when the prediction moved a few mm. 0: replans "
-        "iterate to convergence like new plans.", ge=0, lt=1,
+        "step that leaves no task constraint violated by more than this fraction of its "
+        "typical magnitude (catch position 1 cm, speed 0.1 m/s, acceleration 1 m/s^2, landing "
+        "point 1 cm, torque 10 N m: 0.01 is 0.1 mm, 1 mm/s, 0.01 m/s^2, ...) and the joint "
+        "limits to planner.tolerance; from the previous plan that is one iteration when the "
+        "prediction moved a few mm. 0: replans iterate to convergence like new plans.",
+        ge=0, lt=1,
     )
     kernels: str = setting(
         "auto", "How the planner evaluates the funnel kinematics and the torques with their "

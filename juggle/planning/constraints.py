@@ -63,17 +63,50 @@ class RowBlocks:
 
 
 @dataclass(frozen=True)
+class KnotHessian:
+    """The Hessian of ``lambda . c`` over the kinematic knots' states, by blocks: it couples
+    a knot's state with itself, and the release knot's with each window knot's (the cone
+    rows), nothing else.
+
+    Attributes:
+        diag: (K, 12, 12) the diagonal blocks. cross: (n_cone, 12, 12) the blocks of the
+        release knot's state (rows) and the window knots' (columns). release: index of the
+        release knot among the K. window: indices of the window knots.
+    """
+
+    diag: np.ndarray
+    cross: np.ndarray
+    release: int
+    window: tuple[int, ...]
+
+    def dense(self) -> np.ndarray:
+        """The full (12 K, 12 K) matrix."""
+        k = self.diag.shape[0]
+        out = np.zeros((k, NS, k, NS))
+        out[np.arange(k), :, np.arange(k)] = self.diag
+        for j, i in enumerate(self.window):
+            out[self.release, :, i] += self.cross[j]
+            out[i, :, self.release] += self.cross[j].T
+        return out.reshape(k * NS, k * NS)
+
+
+@dataclass(frozen=True)
 class TaskValues:
     """Nonlinear rows at one point.
 
     Attributes:
         c: (m,) values. jac: (m, 12 K) Jacobian over the kinematic knots' states, or None.
-        hess: (12 K, 12 K) Hessian of ``lambda . c`` (torque rows excluded), or None.
+        blocks: the Hessian of ``lambda . c`` (torque rows excluded) by blocks, or None;
+        :attr:`hess` is the same as a (12 K, 12 K) matrix.
     """
 
     c: np.ndarray
     jac: np.ndarray | None = None
-    hess: np.ndarray | None = None
+    blocks: KnotHessian | None = None
+
+    @property
+    def hess(self) -> np.ndarray | None:
+        return None if self.blocks is None else self.blocks.dense()
 
 
 class TaskRows:
@@ -246,7 +279,7 @@ class TaskRows:
 
     def _hessian(self, states: np.ndarray, v: np.ndarray, jv: np.ndarray, d: np.ndarray,
                  faces: np.ndarray, taus: np.ndarray, lam: np.ndarray,
-                 problem: CatchThrowProblem) -> np.ndarray:
+                 problem: CatchThrowProblem) -> KnotHessian:
         """Hessian of ``lam . c`` over the stacked knot states (torque rows left out): the
         per-knot weighted second derivatives, plus the cross terms of the rows that are
         products (carry: (xdd - g) . e_h; cone: a_f . d)."""
@@ -281,18 +314,13 @@ class TaskRows:
         jx, je = jv[:n_carry, XDD], jv[:n_carry, EZ]
         cross = mu[:, None, None] * np.einsum("nis,nit->nst", jx, je)
         blocks[:n_carry] += cross + cross.transpose(0, 2, 1)
-        hess = np.zeros((k, NS, k, NS))
-        hess[np.arange(k), :, np.arange(k)] = blocks
         # cone: sum_f nu_f (D^T da_f + da_f^T D), D = d d / d(s_TO, s_i), da_f on s_i only
         da = np.einsum("cf,cfis->cis", nu, self._face_jacobians(jv))  # (n_cone, 3, 12)
         d_to = jv[i_to, X][None] + taus[:, None, None] * jv[i_to, XD][None]  # (nc, 3, 12)
         to_i = np.einsum("cis,cit->cst", d_to, da)  # (nc, 12, 12): block (TO, i)
-        i_i = -np.einsum("cis,cit->cst", jv[ic, X], da)
-        for j, i in enumerate(self.i_cone):
-            hess[i_to, :, i] += to_i[j]
-            hess[i, :, i_to] += to_i[j].T
-            hess[i, :, i] += i_i[j] + i_i[j].T
-        return hess.reshape(k * NS, k * NS)
+        i_i = np.einsum("cis,cit->cst", jv[ic, X], da)
+        blocks[ic] -= i_i + i_i.transpose(0, 2, 1)
+        return KnotHessian(blocks, to_i, i_to, tuple(self.i_cone))
 
 
 def incoming_direction(problem: CatchThrowProblem) -> np.ndarray:

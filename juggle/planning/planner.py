@@ -23,7 +23,6 @@ from juggle.model.dynamics import Dynamics
 from juggle.model.kinematics import Kinematics
 from juggle.model.knots import KnotModel
 from juggle.model.robot import RobotModel
-from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import TaskRows
 from juggle.planning.grid import TimeGrid, make_grid
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings, problem_error
@@ -124,8 +123,9 @@ class Planner:
         except ValueError as exc:
             return self._failed(problem, None, str(exc), start)
         lam0 = None
+        sm = SplineMap(grid, self.settings.jerk_weight)
         if warm is not None and warm.trajectory is not None:
-            u0 = self.continue_jerks(problem, grid, warm.trajectory)
+            c0 = self.continue_points(problem, sm, warm.trajectory)
             lam0 = warm.multipliers if warm.multipliers.size else None
             cap, is_warm = self.settings.max_iterations_warm, True
         else:
@@ -136,14 +136,11 @@ class Planner:
                 return self._failed(problem, grid, f"catch point ({c[0]:.3f}, {c[1]:.3f}, "
                                     f"{c[2]:.3f}) m is out of reach (the funnel gets within "
                                     f"{miss:.3f} m of it)", start)
-            u0 = self.fit_jerks(problem, grid, self.initial_states(problem, grid, q_catch))
+            c0 = sm.from_states(self.initial_states(problem, grid, q_catch))
             cap, is_warm = self.settings.max_iterations, False
-        sm = SplineMap(grid, self.settings.jerk_weight)
-        c0 = sm.from_states(JerkMap(grid, self.settings.jerk_weight).states(
-            problem.start_state, u0))
         rti = self.settings.rti_tolerance if is_warm and self.settings.rti_tolerance > 0 else None
         res = self.solver.solve(problem, grid, c0, cap, lam0=lam0, warm=is_warm,
-                                stop_violation=rti)
+                                stop_violation=rti, sm=sm)
         stats = res.stats
         if stats.status == FAILED or not np.all(np.isfinite(res.states)):
             return self._failed(problem, grid, stats.message or "no finite solution", start,
@@ -220,54 +217,43 @@ class Planner:
             states[m] = _quintic(a, b, grid.knots[m])
         return states
 
-    def continue_jerks(self, problem: CatchThrowProblem, grid: TimeGrid,
-                       previous: JointTrajectory) -> np.ndarray:
-        """Warm-start jerks (N, 4) on the re-timed ``grid`` from the ``previous`` plan: the
-        intervals from the catch on have the same lengths, so they keep the previous jerks;
-        the approach jerks reach the previous catch state exactly (equality-constrained least
-        squares) while following the previous approach, resampled, as closely as possible.
-        The trajectory after the catch is then the previous one, unchanged: only what the
-        new prediction moved is left for the SQP."""
-        s = self.settings.shape
-        na, kc = s.n_approach, s.k_catch
-        if previous.jerks.shape[0] != grid.h.size:
-            return self.fit_jerks(problem, grid, previous.shifted_to(grid.knots)[0])
-        jm = JerkMap(grid, self.settings.jerk_weight)
-        target, _ = previous.shifted_to(grid.knots[:kc + 1])
-        a, rhs, free = self._fit_rows(jm, problem, target, na)
-        c = jm.G[:, kc, :na]  # (3, na): the catch knot's (q, qd, qdd) per unit approach jerk
-        d = (previous.states[kc] - free[kc]).reshape(3, NJ)
-        kkt = np.block([[a.T @ a, c.T], [c, np.zeros((3, 3))]])
-        sol = np.linalg.lstsq(kkt, np.vstack([a.T @ rhs, d]), rcond=None)[0]
-        u = np.vstack([sol[:na], previous.jerks[kc:]])
-        lim = self.settings.limits.qddd_max
-        return np.clip(u, -lim, lim)
+    def continue_points(self, problem: CatchThrowProblem, sm: SplineMap,
+                        previous: JointTrajectory) -> np.ndarray:
+        """Warm-start control points (N + 3, 4) on the re-timed grid of ``sm`` from the
+        ``previous`` plan: the intervals from the catch on have the same lengths, so the
+        trajectory from the catch on is the previous one, time-shifted with the catch, exactly;
+        the approach from the new start state follows the previous approach, resampled, as
+        closely as the spline allows (least squares), and reaches the previous catch state.
+        Only what the new prediction moved is left for the SQP."""
+        kc = self.settings.shape.k_catch
+        knots = sm.grid.knots
+        if previous.jerks.shape[0] != sm.n_intervals:
+            target, _ = previous.shifted_to(knots)
+            target[0] = problem.start_state
+            return sm.from_states(target)
+        target = np.empty((knots.size, NS))
+        q, qd, qdd, _ = previous.sample_many(knots[:kc])
+        target[:kc, :NJ], target[:kc, NJ:2 * NJ], target[:kc, 2 * NJ:] = q, qd, qdd
+        target[0] = problem.start_state
+        target[kc:] = previous.states[kc:]
+        return sm.from_states(target, exact_from=kc)
 
-    def fit_jerks(self, problem: CatchThrowProblem, grid: TimeGrid,
-                  states: np.ndarray) -> np.ndarray:
-        """Jerks (N, 4) whose exact trajectory from the start state follows the knot states
-        ``states`` (N + 1, 12) best (weighted least squares over q, qd, qdd), clipped to the
-        jerk limits."""
-        jm = JerkMap(grid, self.settings.jerk_weight)
-        a, rhs, _ = self._fit_rows(jm, problem, states, grid.h.size)
-        u, *_ = np.linalg.lstsq(a, rhs, rcond=None)
-        lim = self.settings.limits.qddd_max
-        return np.clip(u, -lim, lim)
+    def warm_guess(self, problem: CatchThrowProblem, previous: Plan
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """A replan's initial trajectory from the ``previous`` plan (:meth:`continue_points`):
+        knot states (N + 1, 12) and jerks (N, 4) (what IPOPT gets as the same warm start)."""
+        assert previous.trajectory is not None
+        sm = SplineMap(self.grid_for(problem), self.settings.jerk_weight)
+        c0 = self.continue_points(problem, sm, previous.trajectory)
+        return sm.states(c0), sm.jerks(c0)
 
-    @staticmethod
-    def _fit_rows(jm: JerkMap, problem: CatchThrowProblem, states: np.ndarray,
-                  n_jerks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Least-squares rows for following the first K knot states ``states`` (K, 12) with
-        the first ``n_jerks`` jerks, per joint: (a (3 K, n_jerks), rhs (3 K, 4), and the free
-        response (N + 1, 12) of the start state). q [rad], h qd and h^2 qdd are weighted to
-        comparable units (h: the mean length of those intervals)."""
-        k = states.shape[0]
-        h = float(np.mean(jm.grid.h[:n_jerks]))
-        w = np.array([1.0, h, h * h])
-        free = jm.states(problem.start_state, np.zeros((jm.n_intervals, NJ)))
-        a = (jm.G[:, :k, :n_jerks] * w[:, None, None]).reshape(-1, n_jerks)
-        rhs = ((states - free[:k]).reshape(-1, 3, NJ) * w[None, :, None]).transpose(1, 0, 2)
-        return a, rhs.reshape(-1, NJ), free
+    def initial_guess(self, problem: CatchThrowProblem, grid: TimeGrid
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The cold solve's initial trajectory: knot states (N + 1, 12) and jerks (N, 4) of the
+        control points fitted to :meth:`initial_states` (what IPOPT gets as the same guess)."""
+        sm = SplineMap(grid, self.settings.jerk_weight)
+        c0 = sm.from_states(self.initial_states(problem, grid))
+        return sm.states(c0), sm.jerks(c0)
 
 
 def _quintic(a: tuple, b: tuple, t: np.ndarray) -> np.ndarray:

@@ -55,6 +55,7 @@ class PlannerSettings:
     max_iterations_warm: int
     kernels: str = "auto"
     rti_tolerance: float = 0.0
+    max_step: float = 0.0
 
     @property
     def cone_slope(self) -> float:
@@ -82,7 +83,7 @@ class PlannerSettings:
             limits=JointLimits.from_config(cfg.robot.limits), tolerance=p.tolerance,
             optimality_tolerance=p.optimality_tolerance,
             max_iterations=p.max_iterations, max_iterations_warm=p.max_iterations_warm,
-            kernels=p.kernels, rti_tolerance=p.rti_tolerance,
+            kernels=p.kernels, rti_tolerance=p.rti_tolerance, max_step=p.max_step,
         )
 
 

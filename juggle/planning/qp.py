@@ -224,57 +224,89 @@ class SplineQP:
         self._last_px: np.ndarray | None = None
         self._last_ax: np.ndarray | None = None
         self.last_scaled: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.last_lam_rows: np.ndarray | None = None
 
     # ------------------------------------------------------------------ values
+    def _lin_layout(self) -> None:
+        """Index arrays of the limit rows' entries (per grid shape, once): which knot, order
+        or Bernstein point and control point each entry stands for, and the entries sorted by
+        row (for the row maxima)."""
+        lin = self._lin
+        rl, cl = self._a_r[lin], self._a_c[lin]
+        ctrl = cl // NJ + DEGREE
+        st = rl < self.r_bulge
+        bu = (rl >= self.r_bulge) & (rl < self.r_jerk)
+        je = rl >= self.r_jerk
+        k_st = rl[st] // NS + 1
+        rb = rl[bu] - self.r_bulge
+        k_bu = rb // NS + 1
+        k_je = (rl[je] - self.r_jerk) // NJ
+        self._lay = dict(
+            rl=rl, cl=cl, st=st, bu=bu, je=je,
+            st_idx=(k_st, (rl[st] % NS) // NJ, ctrl[st] - k_st),
+            bu_k=k_bu, bu_p=(rb % NS) // NJ, bu_r=ctrl[bu] - k_bu,
+            je_idx=(k_je, ctrl[je] - k_je),
+            inv_scale=1.0 / self._lin_scale[rl],
+        )
+        order = np.argsort(rl, kind="stable")
+        self._lay["order"] = order
+        self._lay["starts"] = np.flatnonzero(np.r_[True, np.diff(rl[order]) != 0])
+        self._lay["rows_sorted"] = rl[order][self._lay["starts"]]
+        self._structure: tuple | None = None  # zeros and merged rows, from the first grid
+
     def set_grid(self, sm: SplineMap, hess_diag: np.ndarray) -> None:
         """The linear rows on the grid of ``sm`` and the variable scaling from the cost
         Hessian's diagonal ``hess_diag`` (n,) (Jacobi: each scaled control point has unit
         curvature in the cost)."""
+        if not hasattr(self, "_lay"):
+            self._lin_layout()
+        lay = self._lay
         self.d = d = 1.0 / np.sqrt(hess_diag)
         self._h = sm.grid.h
-        lin = self._lin
-        rl, cl = self._a_r[lin], self._a_c[lin]
-        ctrl = cl // NJ + DEGREE  # control point of each entry
-        out = np.zeros(rl.size)
+        rl, cl = lay["rl"], lay["cl"]
+        out = np.empty(rl.size)
         # state rows: knot k (1..N-1), order o, joint j: state_basis[k, o, ctrl - k]
-        st = rl < self.r_bulge
-        k = rl[st] // NS + 1
-        out[st] = sm.state_basis[k, (rl[st] % NS) // NJ, ctrl[st] - k]
+        out[lay["st"]] = sm.state_basis[lay["st_idx"]]
         # Bernstein rows: point p at knot k, weights of (q, qd, qdd) from hull.weights
-        bu = (rl >= self.r_bulge) & (rl < self.r_jerk)
-        rb = rl[bu] - self.r_bulge
-        k = rb // NS + 1
         w = hull.weights(sm.grid.h)  # (N - 1, point, order)
-        basis = sm.state_basis[k, :, ctrl[bu] - k]  # (entries, order)
-        out[bu] = np.einsum("eo,eo->e", w[k - 1, (rb % NS) // NJ], basis)
+        kb = lay["bu_k"]
+        basis = sm.state_basis[kb, :, lay["bu_r"]]  # (entries, order)
+        out[lay["bu"]] = (w[kb - 1, lay["bu_p"]] * basis).sum(axis=1)
         # jerk rows: interval k, joint j: jerk_basis[k, ctrl - k]
-        je = rl >= self.r_jerk
-        k = (rl[je] - self.r_jerk) // NJ
-        out[je] = sm.jerk_basis[k, ctrl[je] - k]
-        out = out / self._lin_scale[rl] * d[cl]
-        # coefficients that vanish on every grid (the Bernstein point next to a clamped end
-        # does not move with the control point beyond it) are zeros, not round-off
-        for block in (st, bu, je):
-            typical = float(np.median(np.abs(out[block])))
-            out[block & (np.abs(out) <= 1e-9 * typical)] = 0.0
-        norm = np.zeros(self.r_nl)
-        np.maximum.at(norm, rl, np.abs(out))
+        out[lay["je"]] = sm.jerk_basis[lay["je_idx"]]
+        out *= lay["inv_scale"] * d[cl]
+        if self._structure is None:
+            # coefficients that vanish on every grid (the Bernstein point next to a clamped
+            # end does not move with the control point beyond it) are zeros, not round-off;
+            # which they are depends on the grid shape only
+            zero = np.zeros(rl.size, dtype=bool)
+            for block in (lay["st"], lay["bu"], lay["je"]):
+                typical = float(np.median(np.abs(out[block])))
+                zero |= block & (np.abs(out) <= 1e-9 * typical)
+            self._structure = (zero,)
+        zero = self._structure[0]
+        out[zero] = 0.0
+        norm = np.ones(self.r_nl)
+        norm[lay["rows_sorted"]] = np.maximum.reduceat(np.abs(out[lay["order"]]),
+                                                       lay["starts"])
         self._lin_zero = norm == 0.0  # a row no step can change: freed in every solve
         norm[self._lin_zero] = 1.0
         self._lin_equil = norm  # row equilibration: each row's largest coefficient becomes 1
-        out = out / norm[rl]
-        # rows with a single nonzero coefficient: merged into one bound per control point
-        # (the first row of each group carries it, the others are freed)
-        nz = out != 0.0
-        counts = np.bincount(rl[nz], minlength=self.r_nl)
-        single_entry = nz & (counts[rl] == 1)
-        srows, scols = rl[single_entry], cl[single_entry]
-        order = np.lexsort((srows, scols))
-        self._single_sorted = srows[order]
-        self._single_groups = np.unique(scols[order], return_index=True)[1]
+        out /= norm[rl]
+        if len(self._structure) == 1:
+            # rows with a single nonzero coefficient: merged into one bound per control point
+            # (the first row of each group carries it, the others are freed)
+            nz = ~zero
+            counts = np.bincount(rl[nz], minlength=self.r_nl)
+            single_entry = nz & (counts[rl] == 1)
+            srows, scols = rl[single_entry], cl[single_entry]
+            order = np.lexsort((srows, scols))
+            groups = np.unique(scols[order], return_index=True)[1]
+            self._structure = (zero, single_entry, srows, srows[order], groups)
+        _, single_entry, srows, self._single_sorted, self._single_groups = self._structure
         self._single_coef = np.zeros(self.r_nl)
         self._single_coef[srows] = out[single_entry]
-        self._ax[lin] = out
+        self._ax[self._lin] = out
         self._lin_row_scale = self._lin_scale * self._lin_equil
 
     @property
@@ -423,6 +455,7 @@ class SplineQP:
         err, x, y = best
         exact = err <= KKT_TOLERANCE
         lam_rows = y / row_scale
+        self.last_lam_rows = lam_rows  # the best point's, exact or not (a warm start elsewhere)
         if exact:
             self._lam_rows, self._x_prev = lam_rows, x.copy()
         status = "polished from the warm start" if exact else "inexact"

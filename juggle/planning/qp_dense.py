@@ -162,6 +162,8 @@ class CondensedQP:
         bulge = np.einsum("kpi,jl->kpjil", gb, eye).reshape((n - 1) * NS, n * NJ)
         hs = np.tile(self.hull_scale, n - 1)[:, None]
         self.A[self.r_bulge:self.r_jerk, :self.n] = bulge / hs * d[None, :]
+        self._lin_scale = np.concatenate([np.tile(self.state_scale, n - 1),
+                                          np.tile(self.hull_scale, n - 1), d])
         self._h = h
 
     def reset(self) -> None:
@@ -200,8 +202,6 @@ class CondensedQP:
         lq[:NS] = uq[:NS] = final_res / ss
         llo, lhi = limit_bounds(data, self._h, self.hull_bounds)
         lin = slice(self.r_state, self.r_nl)
-        self._lin_scale = np.concatenate([np.tile(ss, self.n_intervals - 1),
-                                          np.tile(self.hull_scale, self.n_intervals - 1), d])
         lq[lin], uq[lin] = llo / self._lin_scale, lhi / self._lin_scale
         with np.errstate(invalid="ignore"):
             lq[self.r_nl:self.r_slack] = np.where(np.isfinite(data.lo),
@@ -228,6 +228,16 @@ class CondensedQP:
             # a workspace that failed to set up or update is unusable: start afresh next time
             self.discard()
             return self._failed(f"OSQP error {exc!r}")
+
+    def set_warm(self, lam_rows: np.ndarray) -> None:
+        """Start the next solve's polish from these physical multipliers, in the spline QP's
+        row order (:meth:`spline_multipliers`; the final rows start at zero)."""
+        y = np.zeros(self.n_rows)
+        n_lin = self.r_nl - self.r_state
+        y[self.r_state:self.r_nl] = lam_rows[:n_lin] * self._lin_scale
+        y[self.r_nl:self.r_slack] = lam_rows[n_lin:n_lin + self.m_nl] * self.row_scale
+        self._y = y
+        self._x = np.zeros(self.n_vars)
 
     def spline_multipliers(self) -> np.ndarray | None:
         """The last solution's multipliers, physical, in the spline QP's row order (limit

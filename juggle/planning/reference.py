@@ -30,7 +30,9 @@ from juggle.tracking.ballistics import GRAVITY
 
 @dataclass(frozen=True)
 class ReferenceResult:
-    """IPOPT's answer: status text, success flag, variables, cost, wall time [s]."""
+    """IPOPT's answer: status text, success flag, variables, cost, wall time [s], iterations,
+    and the multipliers of the constraints and of the variable bounds (to warm-start the next
+    solve with)."""
 
     status: str
     success: bool
@@ -38,6 +40,8 @@ class ReferenceResult:
     cost: float
     time: float
     iterations: int
+    lam_g: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
 
 
 class ReferenceSolver:
@@ -131,6 +135,16 @@ class ReferenceSolver:
                 "ipopt.max_iter": max_iter, "ipopt.constr_viol_tol": 1e-9,
                 "ipopt.linear_solver": "mumps", "expand": expand}
         self._solver = ca.nlpsol("ref", "ipopt", nlp, opts)
+        # warm starts (replans): IPOPT from the previous primal-dual point, the barrier
+        # started small and the point pushed off its bounds by little (IPOPT's options for
+        # warm starts; with its defaults a warm start costs as many iterations as a cold one)
+        warm_opts = {**opts, "ipopt.warm_start_init_point": "yes",
+                     "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_bound_frac": 1e-9,
+                     "ipopt.warm_start_slack_bound_push": 1e-9,
+                     "ipopt.warm_start_slack_bound_frac": 1e-9,
+                     "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6}
+        self._opts = (nlp, warm_opts)
+        self._warm_solver = None
         self._g = ca.Function("g", [zvar, par], [gexpr])
 
     def _params(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
@@ -147,14 +161,25 @@ class ReferenceSolver:
         return (np.array(self._g(z, self._params(problem, grid))).ravel(), self._lbg,
                 self._ubg)
 
-    def solve(self, problem: CatchThrowProblem, grid: TimeGrid,
-              z0: np.ndarray) -> ReferenceResult:
-        """IPOPT from the initial guess ``z0`` (the multiple-shooting layout)."""
+    def solve(self, problem: CatchThrowProblem, grid: TimeGrid, z0: np.ndarray,
+              warm: ReferenceResult | None = None) -> ReferenceResult:
+        """IPOPT from the initial guess ``z0`` (the multiple-shooting layout); ``warm``: a
+        previous result whose multipliers start a warm-started solve (IPOPT's warm-start
+        options) from ``z0``."""
+        args = dict(x0=z0, p=self._params(problem, grid), lbx=self._lbx, ubx=self._ubx,
+                    lbg=self._lbg, ubg=self._ubg)
+        solver = self._solver
+        if warm is not None and warm.lam_g is not None and warm.lam_x is not None:
+            if self._warm_solver is None:
+                nlp, opts = self._opts
+                self._warm_solver = _ca().nlpsol("ref_warm", "ipopt", nlp, opts)
+            solver = self._warm_solver
+            args.update(lam_g0=warm.lam_g, lam_x0=warm.lam_x)
         start = time.perf_counter()
-        res = self._solver(x0=z0, p=self._params(problem, grid), lbx=self._lbx, ubx=self._ubx,
-                           lbg=self._lbg, ubg=self._ubg)
+        res = solver(**args)
         elapsed = time.perf_counter() - start
-        stats = self._solver.stats()
+        stats = solver.stats()
         return ReferenceResult(stats["return_status"], bool(stats["success"]),
                                np.array(res["x"]).ravel(), float(res["f"]), elapsed,
-                               int(stats.get("iter_count", -1)))
+                               int(stats.get("iter_count", -1)),
+                               np.array(res["lam_g"]).ravel(), np.array(res["lam_x"]).ravel())

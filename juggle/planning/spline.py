@@ -16,8 +16,8 @@ Written in the free control points 3 .. N - 1, the planner's QP has a banded Hes
 with a few nonzeros each (the jerks, by contrast, move every later knot: a dense QP). The jerk
 form and this one describe the same trajectories; :class:`SplineMap` converts between them.
 
-The basis at the knots is computed with the Cox-de Boor recursion and its derivatives (Piegl
-and Tiller, *The NURBS Book*, 2nd ed., algorithm A2.3), vectorised over the knots.
+The basis at the knots is computed in closed form from de Boor's derivative rule
+(:func:`knot_basis`), vectorised over the knots.
 Units: [rad], [rad/s], [rad/s^2], [rad/s^3], [s]. Shapes: N intervals, 4 joints.
 """
 
@@ -36,60 +36,74 @@ def clamped_knots(knots: np.ndarray) -> np.ndarray:
     return np.concatenate([np.repeat(knots[0], DEGREE), knots, np.repeat(knots[-1], DEGREE)])
 
 
-def basis_derivatives(u: np.ndarray, span: np.ndarray, x: np.ndarray,
-                      orders: int = 3) -> np.ndarray:
-    """Values and derivatives of the cubic B-splines that are nonzero on a knot span.
+def knot_basis(knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The clamped cubic B-splines at the knots ``t_0 .. t_N`` (N + 1,) [s]: ``state`` (N + 1,
+    3, 3), the d-th derivative (q, qd, qdd) at knot k per unit of control point k + r, and
+    ``jerk`` (N, 4), the third derivative on interval k per unit of control point k + r.
 
-    Args:
-        u: the knot vector (clamped). span: (P,) span index s of each point (u[s] <= x <
-        u[s + 1], u[s] < u[s + 1]). x: (P,) the points [s]. orders: highest derivative.
+    From the derivative rule of B-splines (de Boor): for ``f = sum c_i B_i`` of degree p,
+    ``f' = sum p (c_i - c_{i-1}) / (u_{i+p} - u_i) B_i`` of degree p - 1; and the values of the
+    cubic, quadratic and linear B-splines at a knot u_s: ``B_{s-1,3} = (u_s - u_{s-1})^2 /
+    ((u_{s+1} - u_{s-1}) (u_{s+2} - u_{s-1}))``, ``B_{s-3,3} = (u_{s+1} - u_s)^2 / ((u_{s+1} -
+    u_{s-1}) (u_{s+1} - u_{s-2}))``, ``B_{s-2,3} = 1 - both``; ``B_{s-1,2} = (u_s - u_{s-1}) /
+    (u_{s+1} - u_{s-1})``, ``B_{s-2,2} = 1 - that``; ``B_{s-1,1} = 1``. On the clamped knot
+    vector no denominator vanishes."""
+    u = clamped_knots(knots)
+    n = knots.size - 1
+    i = np.arange(u.size - 3)
+    alpha = np.zeros(u.size)  # 3 / (u_{i+3} - u_i): first derivative, per basis i
+    beta = np.zeros(u.size)  # 2 / (u_{i+2} - u_i): second
+    with np.errstate(divide="ignore"):
+        alpha[i] = np.where(u[i + 3] > u[i], 3.0 / (u[i + 3] - u[i]), 0.0)
+        j = np.arange(u.size - 2)
+        beta[j] = np.where(u[j + 2] > u[j], 2.0 / (u[j + 2] - u[j]), 0.0)
+    s = np.arange(n) + DEGREE  # the span of interval k starts at knot k: u_s = t_k
+    state = np.empty((n + 1, 3, 3))
+    d1, d0 = u[s + 1] - u[s - 1], u[s] - u[s - 1]
+    state[:n, 0, 2] = d0 * d0 / (d1 * (u[s + 2] - u[s - 1]))
+    dn = u[s + 1] - u[s]
+    state[:n, 0, 0] = dn * dn / (d1 * (u[s + 1] - u[s - 2]))
+    state[:n, 0, 1] = 1.0 - state[:n, 0, 0] - state[:n, 0, 2]
+    b1 = d0 / d1  # B_{s-1,2}(u_s); B_{s-2,2} = 1 - b1
+    a1, a2 = alpha[s - 1], alpha[s - 2]
+    state[:n, 1, 0] = -(1.0 - b1) * a2
+    state[:n, 1, 1] = (1.0 - b1) * a2 - b1 * a1
+    state[:n, 1, 2] = b1 * a1
+    bt = beta[s - 1]
+    state[:n, 2, 0] = bt * a2
+    state[:n, 2, 1] = -bt * (a1 + a2)
+    state[:n, 2, 2] = bt * a1
+    # the end knot t_N: f = c_{N+2}, f' = c'_{N+2}, f'' = c''_{N+2}
+    e = n + DEGREE - 1  # the last basis index N + 2
+    state[n, 0] = (0.0, 0.0, 1.0)
+    state[n, 1] = (0.0, -alpha[e], alpha[e])
+    state[n, 2] = (beta[e] * alpha[e - 1], -beta[e] * (alpha[e] + alpha[e - 1]),
+                   beta[e] * alpha[e])
+    g = 1.0 / (u[s + 1] - u[s])  # third derivative: (c''_s - c''_{s-1}) / (u_{s+1} - u_s)
+    a0, b0 = alpha[s], beta[s]
+    jerk = np.empty((n, 4))
+    jerk[:, 3] = g * b0 * a0
+    jerk[:, 2] = g * (-b0 * (a0 + a1) - bt * a1)
+    jerk[:, 1] = g * (b0 * a1 + bt * (a1 + a2))
+    jerk[:, 0] = -g * bt * a2
+    return state, jerk
 
-    Returns:
-        (P, orders + 1, 4): entry [p, d, r] is the d-th derivative of B_{s - 3 + r} at x[p].
-    """
-    p, n = DEGREE, orders
-    npt = x.size
-    ndu = np.zeros((npt, p + 1, p + 1))
-    left = np.zeros((npt, p + 1))
-    right = np.zeros((npt, p + 1))
-    ndu[:, 0, 0] = 1.0
-    for j in range(1, p + 1):
-        left[:, j] = x - u[span + 1 - j]
-        right[:, j] = u[span + j] - x
-        saved = np.zeros(npt)
-        for r in range(j):
-            ndu[:, j, r] = right[:, r + 1] + left[:, j - r]  # knot differences
-            temp = ndu[:, r, j - 1] / ndu[:, j, r]
-            ndu[:, r, j] = saved + right[:, r + 1] * temp
-            saved = left[:, j - r] * temp
-        ndu[:, j, j] = saved
-    ders = np.zeros((npt, n + 1, p + 1))
-    ders[:, 0, :] = ndu[:, :, p]
-    for r in range(p + 1):
-        a = np.zeros((2, npt, p + 1))
-        s1, s2 = 0, 1
-        a[s1, :, 0] = 1.0
-        for k in range(1, n + 1):
-            d = np.zeros(npt)
-            rk, pk = r - k, p - k
-            if r >= k:
-                a[s2, :, 0] = a[s1, :, 0] / ndu[:, pk + 1, rk]
-                d = a[s2, :, 0] * ndu[:, rk, pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = k - 1 if r - 1 <= pk else p - r
-            for j in range(j1, j2 + 1):
-                a[s2, :, j] = (a[s1, :, j] - a[s1, :, j - 1]) / ndu[:, pk + 1, rk + j]
-                d = d + a[s2, :, j] * ndu[:, rk + j, pk]
-            if r <= pk:
-                a[s2, :, k] = -a[s1, :, k - 1] / ndu[:, pk + 1, r]
-                d = d + a[s2, :, k] * ndu[:, r, pk]
-            ders[:, k, r] = d
-            s1, s2 = s2, s1
-    factor = float(p)
-    for k in range(1, n + 1):
-        ders[:, k, :] *= factor
-        factor *= p - k
-    return ders
+
+_BAND_INDEX: dict[int, np.ndarray] = {}
+
+
+def _band_sum(local: np.ndarray, size: int) -> np.ndarray:
+    """The (size, size) matrix with the (N, 4, 4) blocks ``local`` added at rows and columns
+    k .. k + 3 of block k."""
+    n = local.shape[0]
+    idx = _BAND_INDEX.get(n)
+    if idx is None:
+        k = np.arange(n)[:, None, None]
+        r = np.arange(4)[None, :, None]
+        s = np.arange(4)[None, None, :]
+        idx = ((k + r) * size + (k + s)).ravel()
+        _BAND_INDEX[n] = idx
+    return np.bincount(idx, local.ravel(), minlength=size * size).reshape(size, size)
 
 
 class SplineMap:
@@ -113,16 +127,9 @@ class SplineMap:
         self.n_intervals = n
         self.n_ctrl = n + DEGREE
         self.free = np.arange(DEGREE, n)
-        u = clamped_knots(t)
-        # knot k < N is evaluated in the span of interval k (span index k + 3), knot N in the
-        # last span; the span of interval k carries the basis k .. k + 3
-        span = np.minimum(np.arange(n + 1), n - 1) + DEGREE
-        ders = basis_derivatives(u, span, t, orders=3)  # (N + 1, 4, 4)
-        sb = np.empty((n + 1, 3, 3))
-        sb[:n] = ders[:n, :3, :3]  # at knot k the basis k + 3 starts: zero to second order
-        sb[n] = ders[n, :3, 1:]  # at the end: the basis N .. N + 2
+        sb, jb = knot_basis(t)
         self.state_basis = sb
-        self.jerk_basis = ders[:n, 3, :].copy()  # constant on each span
+        self.jerk_basis = jb
         # the cost per joint, c^T Q c: interval k weighs (qdd_k, u_k) with the exact integral
         # h qdd^2 + h^2 qdd u + (h^3 / 3 + lambda h) u^2 of |qdd + u tau|^2 + lambda u^2
         a = np.zeros((n, 4))
@@ -133,12 +140,9 @@ class SplineMap:
                  + w_au[:, None, None] * (a[:, :, None] * b[:, None, :]
                                           + b[:, :, None] * a[:, None, :])
                  + w_uu[:, None, None] * b[:, :, None] * b[:, None, :])  # (N, 4, 4)
-        q = np.zeros((self.n_ctrl, self.n_ctrl))
-        for r in range(4):
-            for s in range(4):
-                idx = np.arange(n)
-                np.add.at(q, (idx + r, idx + s), local[:, r, s])
+        q = _band_sum(local, self.n_ctrl)
         self.Q = q  # cost = sum_j c[:, j]^T Q c[:, j]
+        self._basis_matrix: np.ndarray | None = None
 
     # ------------------------------------------------------------------ evaluation
     def states(self, c: np.ndarray) -> np.ndarray:
@@ -175,29 +179,60 @@ class SplineMap:
         b = self.state_basis[-1]
         return np.linalg.solve(b, s_end.reshape(3, NJ))
 
-    def from_states(self, states: np.ndarray) -> np.ndarray:
-        """The control points (N + 3, 4) whose knot states are closest to ``states``
-        (N + 1, 12) in least squares (exact for the states of a spline), with the start and
-        end states matched exactly. q, h qd and h^2 qdd are weighed alike (h: each knot's
-        mean neighbouring interval)."""
+    def basis_matrix(self) -> np.ndarray:
+        """(3 (N + 1), N + 3): row ``3 k + o`` gives the o-th derivative at knot k as a
+        combination of the control points (the same for every joint)."""
+        if self._basis_matrix is None:
+            n = self.n_intervals
+            b = np.zeros((n + 1, 3, self.n_ctrl))
+            k = np.arange(n + 1)
+            for r in range(3):
+                b[k, :, k + r] = self.state_basis[:, :, r]
+            self._basis_matrix = b.reshape(3 * (n + 1), self.n_ctrl)
+        return self._basis_matrix
+
+    def from_states(self, states: np.ndarray, exact_from: int | None = None) -> np.ndarray:
+        """The control points (N + 3, 4) whose knot states follow ``states`` (N + 1, 12): the
+        start and end states exactly, the others in least squares (q, h qd and h^2 qdd
+        weighed alike, h: each knot's mean neighbouring interval; exact for the states of a
+        spline). With ``exact_from`` = k, the states from knot k on must be a spline's on
+        these intervals (a previous plan's, re-timed before k): they are kept exactly, and
+        the control points before them follow the earlier states in least squares."""
         n, nc = self.n_intervals, self.n_ctrl
         c = np.zeros((nc, NJ))
         c[:3] = self.start_points(states[0])
         c[n:] = self.end_points(states[-1])
         h = self.grid.h
-        hk = 0.5 * (np.concatenate([[h[0]], h]) + np.concatenate([h, [h[-1]]]))
-        w = np.stack([np.ones(n + 1), hk, hk * hk], axis=1)  # (N + 1, 3)
-        rows = np.zeros((n - 1, 3, nc))
-        for r in range(3):
-            rows[np.arange(n - 1), :, np.arange(1, n) + r] = self.state_basis[1:n, :, r]
-        a = (rows * w[1:n, :, None]).reshape(-1, nc)
-        rhs = (states[1:n].reshape(n - 1, 3, NJ) * w[1:n, :, None]).reshape(-1, NJ)
-        fixed = np.concatenate([np.arange(3), np.arange(n, nc)])
-        rhs = rhs - a[:, fixed] @ c[fixed]
-        free = self.free
-        sol, *_ = np.linalg.lstsq(a[:, free], rhs, rcond=None)
-        c[free] = sol
+        hk = np.empty(n + 1)
+        hk[1:-1] = 0.5 * (h[:-1] + h[1:])
+        hk[0], hk[-1] = h[0], h[-1]
+        w = np.empty((n + 1, 3))
+        w[:, 0], w[:, 1], w[:, 2] = 1.0, hk, hk * hk
+        wb = self.state_basis * w[:, :, None]  # (N + 1, 3, 3): weighted local basis
+        target = states.reshape(n + 1, 3, NJ) * w[:, :, None]
+
+        def fit(k0: int, k1: int, first: int, last: int) -> None:
+            """Control points first .. last - 1 from the knots k0 .. k1 - 1 (least squares;
+            the other points they depend on are known)."""
+            m = k1 - k0
+            a = np.zeros((m, 3, nc))
+            kk = np.arange(k0, k1)
+            for r in range(3):
+                a[np.arange(m), :, kk + r] = wb[k0:k1, :, r]
+            a2 = a.reshape(3 * m, nc)
+            rhs = target[k0:k1].reshape(3 * m, NJ)
+            cols = np.arange(first, last)
+            rhs = rhs - a2 @ c + a2[:, cols] @ c[cols]
+            sub = a2[:, cols]
+            c[cols] = np.linalg.solve(sub.T @ sub, sub.T @ rhs)
+
+        if exact_from is None:
+            fit(1, n, DEGREE, n)
+        else:
+            k = int(exact_from)
+            fit(k, n, k, n)  # consistent: solved exactly
+            fit(1, k, DEGREE, k)
         return c
 
 
-__all__ = ["DEGREE", "SplineMap", "basis_derivatives", "clamped_knots"]
+__all__ = ["DEGREE", "SplineMap", "clamped_knots", "knot_basis"]

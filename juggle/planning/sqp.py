@@ -46,7 +46,7 @@ import numpy as np
 
 from juggle.planning import hull
 from juggle.planning.condensing import JerkMap
-from juggle.planning.constraints import TaskRows, TaskValues
+from juggle.planning.constraints import KnotHessian, TaskRows, TaskValues
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
 from juggle.planning.qp import QPData, QPResult, SplineQP, free_columns
@@ -62,7 +62,7 @@ FAILED = "failed"
 _MU0 = 10.0
 _ARMIJO = 1e-4
 _MAX_BACKTRACK = 8
-_DEBUG = False
+_DEBUG = bool(__import__("os").environ.get("JUGGLE_SQP_DEBUG"))
 STEP_TOLERANCE = 1e-3  # [rad]: the last full step moves no control point by more
 MERIT_CONE_FLOOR = 1e-5  # [m]: the cone rows weigh no tighter than this in the violation measure
 NEGATIVE_CURVATURE_SCALE = 0.01  # what is left of a negative eigenvalue's size (dense QP)
@@ -205,6 +205,17 @@ class SQPSolver:
         self.n_free = n - DEGREE
         win = free_columns(n, self.window[0], self.window[1] - self.window[0] + 1)
         self._win = win
+        # the window's columns in its own numbering: control point w0 + c, joint j -> 4 c + j;
+        # each kinematic knot's three control points start at 4 (k - w0); -1 marks a point
+        # of the window that the start or end state fixes (short grids)
+        w0, w1 = self.window
+        ctrl = np.repeat(np.arange(w0, w1 + 1), NJ)
+        joint = np.tile(np.arange(NJ), w1 - w0 + 1)
+        free = (ctrl >= DEGREE) & (ctrl < n)
+        self._win_local = np.where(free, NJ * (ctrl - DEGREE) + joint, -1)
+        self._knot_offsets = [NJ * (int(k) - w0) for k in rows.knots]
+        self._scatter_key: tuple | None = None
+        self._scatter = np.zeros(0, dtype=int)
         self._out = np.setdiff1d(np.arange(NJ * self.n_free), win)
         self._h = np.ones(n)
         self._sm: SplineMap | None = None
@@ -212,6 +223,7 @@ class SQPSolver:
         self._dense_grid_set = [False, False]
         self._warm = False
         self._dense_inexact = False
+        self._a0 = 1.0  # the step the line search starts from (below 1: the trust region)
         self._scaled_max = np.inf
         self._how = ""
 
@@ -226,16 +238,68 @@ class SQPSolver:
     def sensitivity(self, sm: SplineMap) -> np.ndarray:
         """d s_k / d c for the kinematic knots: (K * 12, n) over the free control points, rows
         ``12 i + 4 o + j`` (i-th kinematic knot, derivative order o, joint j)."""
-        knots = self.rows.knots
-        n = self.n_intervals
-        out = np.zeros((knots.size, 3, NJ, NJ * self.n_free))
-        for i, k in enumerate(knots):
-            for r in range(3):
-                ctrl = int(k) + r
-                if DEGREE <= ctrl < n:
-                    for j in range(NJ):
-                        out[i, :, j, NJ * (ctrl - DEGREE) + j] = sm.state_basis[k, :, r]
-        return out.reshape(knots.size * NS, -1)
+        t = self._knot_blocks(sm)
+        out = np.zeros((t.shape[0], NS, self._win_local.size))
+        for i, off in enumerate(self._knot_offsets):
+            out[i, :, off:off + NS] = t[i]
+        full = np.zeros((t.shape[0] * NS, NJ * self.n_free))
+        valid = self._win_local >= 0
+        full[:, self._win_local[valid]] = out.reshape(-1, self._win_local.size)[:, valid]
+        return full
+
+    def _knot_blocks(self, sm: SplineMap) -> np.ndarray:
+        """(K, 12, 12): each kinematic knot's state (order o, joint j) per unit of the three
+        control points it depends on (point r, joint j'): ``state_basis[k, o, r] d_jj'``."""
+        b = sm.state_basis[self.rows.knots]  # (K, 3, 3)
+        return np.einsum("kor,jl->kojrl", b, np.eye(NJ)).reshape(-1, NS, NS)
+
+    def _window_map(self, t: np.ndarray) -> np.ndarray:
+        """(12 K, w): the kinematic knots' states per window control point (dense, from the
+        knot blocks ``t``)."""
+        w = self._win_local.size
+        out = np.zeros((t.shape[0], NS, w))
+        for i, off in enumerate(self._knot_offsets):
+            out[i, :, off:off + NS] = t[i]
+        return out.reshape(-1, w)[:, self._win_local >= 0]
+
+    def _to_window(self, t: np.ndarray, tkw: np.ndarray, jac: np.ndarray,
+                   blocks: KnotHessian | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """The rows' Jacobian over the free control points (m, n) and the Hessian of
+        ``lambda . c`` over the window's (w, w), from the state-space Jacobian (m, 12 K) and
+        Hessian blocks: ``tkw`` (:meth:`_window_map`) maps the Jacobian; the Hessian is a sum
+        of small block products ``T' D T`` (knot blocks ``t`` (K, 12, 12)), scattered."""
+        jc = np.zeros((jac.shape[0], NJ * self.n_free))
+        jc[:, self._win] = jac @ tkw
+        if blocks is None:
+            return jc, None
+        tt = t.transpose(0, 2, 1)
+        diag = tt @ blocks.diag @ t  # (K, 12, 12)
+        to = blocks.release
+        cross = tt[to] @ blocks.cross @ t[list(blocks.window)]  # (n_cone, 12, 12)
+        values = np.concatenate([diag.ravel(), cross.ravel(),
+                                 cross.transpose(0, 2, 1).ravel()])
+        w = self._win_local.size
+        hw = np.bincount(self._hess_scatter(blocks), values, minlength=w * w).reshape(w, w)
+        valid = self._win_local >= 0
+        return jc, hw[np.ix_(valid, valid)] if not valid.all() else hw
+
+    def _hess_scatter(self, blocks: KnotHessian) -> np.ndarray:
+        """Flat indices into the (w, w) window Hessian of the entries of the diagonal blocks,
+        the cross blocks and their transposes (cached per knot layout)."""
+        key = (blocks.release, blocks.window)
+        if self._scatter_key != key:
+            w = self._win_local.size
+            a = np.arange(NS)
+            offs = np.array(self._knot_offsets)
+            diag = ((offs[:, None, None] + a[None, :, None]) * w
+                    + offs[:, None, None] + a[None, None, :])
+            o_to = offs[blocks.release]
+            o_w = offs[list(blocks.window)]
+            cross = (o_to + a[None, :, None]) * w + o_w[:, None, None] + a[None, None, :]
+            cross_t = (o_w[:, None, None] + a[None, :, None]) * w + o_to + a[None, None, :]
+            self._scatter = np.concatenate([diag.ravel(), cross.ravel(), cross_t.ravel()])
+            self._scatter_key = key
+        return self._scatter
 
     def cost_hessian(self, sm: SplineMap) -> np.ndarray:
         """d2 cost / dc2 (n, n) over the free control points (control point major)."""
@@ -256,10 +320,12 @@ class SQPSolver:
         jerk = np.maximum(np.abs(jerks) - self.jerk_max, 0.0)
         nl_s, box_s, jerk_s = nl / self.merit_scale, box / scale, jerk / self.jerk_max
         scaled = float(nl_s.sum()) + float(box_s.sum()) + float(jerk_s.sum())
-        self._scaled_max = max(float(nl_s.max(initial=0.0)), float(box_s.max(initial=0.0)),
-                               float(jerk_s.max(initial=0.0)))
-        phys = max(float(nl.max(initial=0.0)), float(box.max(initial=0.0)),
-                   float(jerk.max(initial=0.0)))
+        limits = max(float(box.max(initial=0.0)), float(jerk.max(initial=0.0)))
+        # the real-time test: the task rows relative to their scales, the joint limits (hard:
+        # the dense check allows 0.1 %) to the tolerance
+        self._scaled_max = (float(nl_s.max(initial=0.0))
+                            if limits <= self.settings.tolerance else np.inf)
+        phys = max(float(nl.max(initial=0.0)), limits)
         return scaled, phys
 
     def _convexify(self, r: np.ndarray, jac: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -267,11 +333,12 @@ class SQPSolver:
         """A positive definite Hessian for the spline QP, in its scaled variables: ``r``
         itself if it is (Cholesky test); else, with the working set W (the nonlinear rows
         with a multiplier, and the equality rows) and Y, Z orthonormal bases of the span of
-        W's gradients and of its null space: if the reduced Hessian ``Z' r Z`` is positive
-        definite (near a solution it is), ``r`` modified in Y only, so that its Schur
-        complement there has no eigenvalue below a floor (negative ones reflected): the
-        reduced Hessian, and so the step when W is the QP's active set, stay Newton's.
-        Otherwise the Schur complement of the kinematic window is modified
+        W's gradients and of its null space: ``r`` modified in Y only, so that its Schur
+        complement there, ``S = (Y' r^-1 Y)^-1``, has no eigenvalue below a floor (negative
+        ones reflected). When the reduced Hessian ``Z' r Z`` is positive definite (near a
+        solution it is) the result is, and the step, when W is the QP's active set, stays
+        Newton's: the reduced Hessian is untouched. If the result is not positive definite
+        after all, the Schur complement of the kinematic window is modified instead
         (:meth:`_convexify_window`). Returns (Hessian, eigenvalues replaced)."""
         d = self.qp.d
         rs = r * d[:, None] * d[None, :]
@@ -286,24 +353,25 @@ class SQPSolver:
         norm = np.linalg.norm(a, axis=1)
         a = a[norm > 0] / norm[norm > 0, None]
         if a.shape[0] > 0:
-            q, rr = np.linalg.qr(a.T, mode="complete")
+            y, rr = np.linalg.qr(a.T)
             diag = np.abs(np.diag(rr))
-            k = int(np.sum(diag > 1e-9 * max(float(diag.max(initial=0.0)), 1e-300)))
-            y, z = q[:, :k], q[:, k:]
+            y = y[:, diag > 1e-9 * max(float(diag.max(initial=0.0)), 1e-300)]
             try:
-                chol = np.linalg.cholesky(z.T @ rs @ z)
+                t = y.T @ np.linalg.solve(rs, y)  # S^-1
+                ev, v = np.linalg.eigh(0.5 * (t + t.T))
+                with np.errstate(divide="ignore"):
+                    s_ev = 1.0 / ev  # the Schur complement's eigenvalues
+                floor = 1e-6 * max(float(np.abs(s_ev[np.isfinite(s_ev)]).max(initial=0.0)), 1.0)
+                bad = ~(s_ev >= floor)
+                if np.all(np.isfinite(s_ev)):
+                    s2 = np.where(bad, np.maximum(np.abs(s_ev), floor), s_ev)
+                    yv = y @ v
+                    fixed = rs + (yv * (s2 - s_ev)) @ yv.T
+                    if _is_pd(fixed):
+                        self._how = "active"
+                        return fixed / d[:, None] / d[None, :], int(bad.sum())
             except np.linalg.LinAlgError:
-                chol = None
-            if chol is not None:
-                x = np.linalg.solve(chol, z.T @ rs @ y)
-                schur = y.T @ rs @ y - x.T @ x
-                ev, v = np.linalg.eigh(0.5 * (schur + schur.T))
-                floor = 1e-6 * max(float(np.abs(ev).max(initial=0.0)), 1.0)
-                bad = ev < floor
-                ev2 = np.where(bad, np.maximum(np.abs(ev), floor), ev)
-                fixed = rs + y @ ((v * (ev2 - ev)) @ v.T) @ y.T
-                self._how = "active"
-                return fixed / d[:, None] / d[None, :], int(bad.sum())
+                pass
         self._how = "window"
         return self._convexify_window(rs)
 
@@ -364,17 +432,20 @@ class SQPSolver:
     # ------------------------------------------------------------------ solve
     def solve(self, problem: CatchThrowProblem, grid: TimeGrid, c0: np.ndarray,
               max_iterations: int, lam0: np.ndarray | None = None, warm: bool = False,
-              stop_violation: float | None = None) -> SQPResult:
+              stop_violation: float | None = None, sm: SplineMap | None = None) -> SQPResult:
         """Solve from the control points ``c0`` (N + 3, 4) (its first and last three are set
         from the start state and the rest state); ``lam0``: multipliers to start the Hessian
         and the active set with (a replan); ``warm``: keep the QPs' warm starts from the
         previous solve. ``stop_violation``: a real-time iteration stops, without the
-        optimality test, after the first full step that leaves no violation above this
-        (physical units; the status is then ``real_time`` unless the optimality test holds
-        too)."""
+        optimality test, after the first full step that leaves no task row violated by more
+        than this fraction of its typical magnitude (the QP's row scales: 1 cm, 0.1 m/s,
+        1 m/s^2, 10 N m, ...) and the joint limits met to ``tolerance`` (the status is then
+        ``real_time`` unless the optimality test holds too). ``sm``: the spline map of
+        ``grid``, if the caller has one."""
         st, rows = self.settings, self.rows
         start = time.perf_counter()
-        sm = SplineMap(grid, st.jerk_weight)
+        if sm is None or sm.grid is not grid:
+            sm = SplineMap(grid, st.jerk_weight)
         self._sm, self._jerk = sm, None
         self._dense_grid_set = [False, False]
         self._warm = warm
@@ -390,7 +461,9 @@ class SQPSolver:
         self.qp.set_grid(sm, np.diag(hc))
         if not warm:
             self.qp.reset()
-        tk = self.sensitivity(sm)
+        tblocks = self._knot_blocks(sm)
+        tkw = self._window_map(tblocks)
+        win_valid = self._win  # the window's free columns, in _to_window's order
         shape = st.shape
         taus = grid.knots[list(shape.cone_knots)] - grid.knots[shape.k_release]
         lo, hi = rows.bounds(problem)
@@ -414,8 +487,11 @@ class SQPSolver:
                 self.on_iteration(it)
             grad = sm.gradient(c)[free].ravel()
             assert vals.jac is not None
-            jc = vals.jac @ tk
-            r = hc if vals.hess is None else hc + tk.T @ vals.hess @ tk
+            jc, hw = self._to_window(tblocks, tkw, vals.jac, vals.blocks)
+            r = hc
+            if hw is not None:
+                r = hc.copy()
+                r[np.ix_(win_valid, win_valid)] += hw
             if damping > 0.0:
                 d2 = self.qp.d**-2
                 r = r + damping * float(np.mean(np.diag(r) / d2)) * np.diag(d2)
@@ -451,9 +527,9 @@ class SQPSolver:
                 break
             # short steps: the quadratic model is poor here; damp the next ones (a trust region
             # in Levenberg-Marquardt form), and relax the damping again after full steps
-            if alpha < 0.5:
+            if alpha < 0.5 * self._a0:
                 damping = min(max(10.0 * damping, 1e-4), 1e2)
-            elif alpha == 1.0:
+            elif alpha == self._a0:
                 damping = damping * 0.5 if damping > 1e-6 else 0.0
             c = c.copy()
             c[free] += alpha * dc
@@ -493,9 +569,12 @@ class SQPSolver:
             if res.exact:
                 counts.convexified += bad
                 return res, _Route(False, sdata)
+            if res.ok and self.qp.last_lam_rows is not None:
+                # nearly there: the condensed QP's polish starts from this active set
+                self._dense_qp(False).set_warm(self.qp.last_lam_rows)
         js = self._jerk_space()
-        r_u = js.cost_hessian if vals.hess is None else (js.cost_hessian
-                                                         + js.tk.T @ vals.hess @ js.tk)
+        r_u = js.cost_hessian if vals.blocks is None else (
+            js.cost_hessian + js.tk.T @ vals.blocks.dense() @ js.tk)
         if damping > 0.0:
             d2 = self._dense_qp(False).d**-2
             r_u = r_u + damping * float(np.mean(np.diag(r_u) / d2)) * np.diag(d2)
@@ -565,6 +644,21 @@ class SQPSolver:
         def ok(t: tuple[float, float, np.ndarray], a: float) -> bool:
             return self._filter_accepts(f, v_sum, t[0], t[1], a, gd)
 
+        # a new plan's steps are held to the trust region max_step (the first ones from the
+        # cold guess would move the control points by ~1 rad)
+        cap_step = self.settings.max_step
+        a0 = 1.0
+        if cap_step > 0 and not self._warm:
+            a0 = min(1.0, cap_step / max(float(np.abs(dc).max()), 1e-300))
+        self._a0 = a0
+        if a0 < 1.0:
+            alpha = a0
+            for _ in range(_MAX_BACKTRACK):
+                trial = self._trial(sm, c, alpha * dc, taus, problem, lo, hi)
+                if ok(trial, alpha):
+                    return _StepResult(res, True, alpha, mu, dc, trial, res.status)
+                alpha *= 0.5
+            return _StepResult(res, False, alpha, mu, dc, trial, res.status)
         trial = self._trial(sm, c, dc, taus, problem, lo, hi)
         if ok(trial, 1.0):
             return _StepResult(res, True, 1.0, mu, dc, trial, res.status)

@@ -1,10 +1,13 @@
 """Dense checks of a planned trajectory: every constraint between the knots too.
 
 The optimiser enforces its constraints at the knots; between them the joint cubics can bulge.
-:func:`verify` samples the trajectory every ``step`` seconds (and at every knot) and reports the
-worst excess of each hard limit (joint position, speed, acceleration, jerk, torque) and of each
-task constraint (catch, carry, release, cone, rest). A plan with a hard-limit excess is not
-handed to the controller.
+:func:`verify` reports the worst excess of each hard limit (joint position, speed,
+acceleration, jerk, torque) and of each task constraint (catch, carry, release, cone, rest)
+over the whole trajectory: the joint limits exactly (each interval's cubic position, quadratic
+speed and linear acceleration at their extrema, :func:`joint_extremes`), the torques and the
+task constraints sampled every ``step`` seconds (and at every knot) from the catch to the end
+of the release window, where they apply. A plan with a hard-limit excess is not handed to the
+controller.
 """
 
 from __future__ import annotations
@@ -83,30 +86,71 @@ def carry_requirement(t: np.ndarray, traj: JointTrajectory,
     return np.where(np.asarray(t) <= t_last + 1e-9, settings.a_min, 0.0)
 
 
+def joint_extremes(traj: JointTrajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+    """The exact extremes over the whole trajectory, per joint (4,) each: the lowest and
+    highest position [rad] and the largest speed and acceleration magnitudes [rad/s],
+    [rad/s^2]. On each interval the position is a cubic, the speed a quadratic and the
+    acceleration linear in time: their extremes lie at the interval's ends or where the
+    derivative vanishes inside it."""
+    s, u = traj.states[:-1], traj.jerks
+    h = np.diff(traj.knots)[:, None]
+    q, qd, qdd = s[:, :NJ], s[:, NJ:2 * NJ], s[:, 2 * NJ:]
+    end = traj.states
+    q_lo = end[:, :NJ].min(axis=0)
+    q_hi = end[:, :NJ].max(axis=0)
+    v_abs = np.abs(end[:, NJ:2 * NJ]).max(axis=0)
+    a_abs = np.abs(end[:, 2 * NJ:]).max(axis=0)
+    # speed extremum inside an interval: qdd + u tau = 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(u != 0.0, -qdd / u, -1.0)
+    inside = (tau > 0.0) & (tau < h)
+    tv = np.where(inside, tau, 0.0)
+    v_in = np.where(inside, np.abs(qd + qdd * tv + 0.5 * u * tv * tv), 0.0)
+    v_abs = np.maximum(v_abs, v_in.max(axis=0))
+    # position extrema inside: qd + qdd tau + u tau^2 / 2 = 0
+    a2, b, c = 0.5 * u, qdd, qd
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = b * b - 4.0 * a2 * c
+        root = np.sqrt(np.maximum(disc, 0.0))
+        quad = np.abs(a2) > 1e-12 * (np.abs(b) + 1.0)
+        r1 = np.where(quad, (-b - root) / (2.0 * a2), np.where(b != 0.0, -c / b, -1.0))
+        r2 = np.where(quad, (-b + root) / (2.0 * a2), -1.0)
+    for r in (r1, r2):
+        ok = (disc >= 0.0) & (r > 0.0) & (r < h)
+        tr = np.where(ok, r, 0.0)
+        qr = q + tr * (qd + tr * (0.5 * qdd + tr / 6.0 * u))
+        q_lo = np.minimum(q_lo, np.where(ok, qr, np.inf).min(axis=0))
+        q_hi = np.maximum(q_hi, np.where(ok, qr, -np.inf).max(axis=0))
+    return q_lo, q_hi, v_abs, a_abs
+
+
 def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerSettings,
            kin: Kinematics, dyn: Dynamics, step: float = 0.002,
            chain: ChainKinematics | None = None, knots: KnotModel | None = None) -> Verification:
-    """Check ``traj`` densely against ``problem`` and the limits, sampled every ``step`` [s]
-    and at every knot. ``knots``: the kernels that evaluate the funnel and the torques at the
-    samples (numpy ones on ``kin``'s model if not given; ``chain`` is not used and kept for
-    callers of the older signature)."""
+    """Check ``traj`` against ``problem`` and the limits (see the module docstring); task
+    constraints and torques sampled every ``step`` [s] and at every knot. ``knots``: the
+    kernels that evaluate the funnel and the torques at the samples (numpy ones on ``kin``'s
+    model if not given; ``chain`` is not used and kept for callers of the older
+    signature)."""
     if knots is None:
         knots = KnotModel(kin.robot, "numpy")
     lim = settings.limits
-    t = np.unique(np.concatenate([np.arange(traj.t_start, traj.t_end, step), traj.knots]))
-    # evaluate inside each interval (knot times sample the interval they start)
-    q, qd, qdd, _ = traj.sample_many(t)
     ex: dict[str, float] = {}
-    ex["position"] = float(np.max(np.maximum(q - lim.q_max, lim.q_min - q)
+    q_lo, q_hi, v_abs, a_abs = joint_extremes(traj)
+    ex["position"] = float(np.max(np.maximum(q_hi - lim.q_max, lim.q_min - q_lo)
                                   / (lim.q_max - lim.q_min)))
-    ex["speed"] = float(np.max(np.abs(qd) / lim.qd_max - 1.0))
-    ex["acceleration"] = float(np.max(np.abs(qdd) / lim.qdd_max - 1.0))
+    ex["speed"] = float(np.max(v_abs / lim.qd_max - 1.0))
+    ex["acceleration"] = float(np.max(a_abs / lim.qdd_max - 1.0))
     ex["jerk"] = float(np.max(np.abs(traj.jerks) / lim.qddd_max - 1.0))
     t_to, t_td = traj.t_release, traj.t_catch
     # one evaluation of the funnel and the torques from the catch to the end of the release
-    # window (with the exact catch and release instants added)
-    window = (t >= t_td) & (t <= t_to + settings.cone_time + 1e-9)
-    tw = np.concatenate([[t_td, t_to], t[window]])
+    # window, every step and at the knots (with the exact catch and release instants first)
+    t_end = t_to + settings.cone_time + 1e-9
+    grid = np.arange(t_td, t_end, step)
+    k = traj.knots
+    tw = np.unique(np.concatenate([grid, k[(k >= t_td) & (k <= t_end)]]))
+    tw = np.concatenate([[t_td, t_to], tw])
     qw, qdw, qddw, _ = traj.sample_many(tw)
     v = knots.values(np.hstack([qw, qdw, qddw]))
     catch, rel, v = v[0], v[1], v[2:]
@@ -147,4 +191,4 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
                                       @ incoming_direction(problem))
     end = traj.states[-1]
     ex["rest"] = float(max(np.abs(end[:NJ] - settings.rest_q).max(), np.abs(end[NJ:]).max()))
-    return Verification(ex, int(t.size))
+    return Verification(ex, int(tw.size))

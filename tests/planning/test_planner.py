@@ -91,9 +91,7 @@ def _ipopt_gaps(planner, solved, robot):
     for problem, plan in solved:
         assert plan.status == CONVERGED and plan.stats.violation <= 1e-4
         grid = plan.grid
-        u0 = planner.fit_jerks(problem, grid, planner.initial_states(problem, grid))
-        jm = JerkMap(grid, planner.settings.jerk_weight)
-        res = ref.solve(problem, grid, planner.tr.join(jm.states(problem.start_state, u0), u0))
+        res = ref.solve(problem, grid, planner.tr.join(*planner.initial_guess(problem, grid)))
         assert res.success, res.status
         gaps.append((plan.stats.cost - res.cost) / res.cost)
     return np.array(gaps)
@@ -102,12 +100,13 @@ def _ipopt_gaps(planner, solved, robot):
 def test_with_the_release_separation_the_sqp_mostly_finds_ipopts_minimum(planner, solved,
                                                                          robot):
     """The default problem adds the release separation (the ball rises out of the funnel) over
-    a 0.1 s window: a less convex NLP, where the SQP sometimes stops in another local minimum.
-    Measured on these 20 instances: 17 within 1 % of IPOPT's cost, the others 3.4, 4.3 and
-    15.3 % above."""
+    a 0.1 s window: a less convex NLP with several local minima (the arm's redundant
+    configurations). Measured on these 20 instances: all within 1 % of IPOPT's cost (one 1 %
+    below); without the trust region (planner.max_step = 0) 17, the others 3.4 to 15 % above.
+    The margin here is for rounding on other machines."""
     gaps = _ipopt_gaps(planner, solved, robot)
-    assert np.sum(gaps <= 0.01) >= 15, np.round(100 * gaps, 2)
-    assert gaps.max() <= 0.2, np.round(100 * gaps, 2)
+    assert np.sum(gaps <= 0.01) >= 18, np.round(100 * gaps, 2)
+    assert gaps.max() <= 0.1, np.round(100 * gaps, 2)
 
 
 def test_sqp_matches_ipopt_on_the_same_nlp(paper_planner, paper_solved, robot):
@@ -119,9 +118,7 @@ def test_sqp_matches_ipopt_on_the_same_nlp(paper_planner, paper_solved, robot):
     compared = 0
     for problem, plan in solved:
         grid = plan.grid
-        u0 = planner.fit_jerks(problem, grid, planner.initial_states(problem, grid))
-        jm = JerkMap(grid, planner.settings.jerk_weight)
-        z0 = planner.tr.join(jm.states(problem.start_state, u0), u0)
+        z0 = planner.tr.join(*planner.initial_guess(problem, grid))
         res = ref.solve(problem, grid, z0)
         assert res.success, res.status
         assert plan.stats.violation <= 1e-4

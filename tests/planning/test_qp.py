@@ -82,8 +82,10 @@ def test_exact_spline_qp_steps_are_the_qp_solution(captured):
         assert kkt_error(sp.csc_matrix(o["p"]), o["q"], sp.csc_matrix(o["a"]), o["lo"],
                          o["hi"], x, y) < 1e-9
         step = x * o["d"]
+        # the QP is ill-conditioned (condition number ~1e6 in these variables): optimality to
+        # KKT_TOLERANCE pins the step to about 1e-4 of its size
         err = np.linalg.norm(o["res"].step - step) / np.linalg.norm(step)
-        assert err < 1e-5, err
+        assert err < 1e-3, err
 
 
 def test_the_condensed_form_solves_the_same_qp(captured):

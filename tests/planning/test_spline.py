@@ -9,10 +9,12 @@ from juggle.planning.grid import GridShape, make_grid
 from juggle.planning.spline import SplineMap, clamped_knots
 
 
-@pytest.fixture
-def grid():
-    # the planner's grid shape: uneven intervals (the release window's first is 6 ms long)
-    return make_grid(GridShape(), 0.1, 0.73, 0.4, 0.6, 0.1)
+@pytest.fixture(params=["default", "short"])
+def grid(request):
+    # the planner's grid shape: uneven intervals (the release window's first is 6 ms long);
+    # and the shortest the configuration allows, where the clamped ends meet
+    shape = GridShape() if request.param == "default" else GridShape(2, 2, 3, 1)
+    return make_grid(shape, 0.1, 0.73, 0.4, 0.6, 0.1)
 
 
 def test_knot_states_and_derivatives_equal_scipys_bspline(grid, rng):
@@ -62,7 +64,7 @@ def test_each_knot_depends_on_three_control_points(grid, rng):
     knots i - 2 .. i only, and the jerks on intervals i - 3 .. i."""
     sm = SplineMap(grid, 0.002)
     c = rng.normal(size=(sm.n_ctrl, 4))
-    i = 15
+    i = sm.n_ctrl // 2
     moved = c.copy()
     moved[i] += 1.0
     ds = np.abs(sm.states(moved) - sm.states(c)).max(axis=1)

@@ -31,7 +31,7 @@ def test_reference_rows_equal_ours(robot, planner, rng):
 
     pr = replace(_problem(), incoming=np.array([-1.0, -1.2, -4.4]))  # with the alignment row
     grid = planner.grid_for(pr)
-    u = planner.fit_jerks(pr, grid, planner.initial_states(pr, grid))
+    _, u = planner.initial_guess(pr, grid)
     u = u + rng.normal(scale=50.0, size=u.shape)
     jm = JerkMap(grid, planner.settings.jerk_weight)
     states = jm.states(pr.start_state, u)
@@ -73,3 +73,19 @@ def test_casadi_reference_model_equals_pinocchio(robot, rng):
         np.testing.assert_allclose(np.array(cm.frame(q)), kin.pose(q).rotation, atol=1e-12)
         np.testing.assert_allclose(np.array(cm.inverse(q, qd, qdd)).ravel(),
                                    dyn.inverse(q, qd, qdd), atol=1e-10)
+
+
+def test_reference_warm_start_resumes_from_its_solution(robot, planner):
+    """IPOPT warm-started (its warm-start options, its own multipliers) from its solution of
+    the same problem stays there, in a few iterations instead of a cold solve's ~30."""
+    from juggle.planning.reference import ReferenceSolver
+
+    pr = _problem()
+    grid = planner.grid_for(pr)
+    ref = ReferenceSolver(robot, planner.settings)
+    cold = ref.solve(pr, grid, planner.tr.join(*planner.initial_guess(pr, grid)))
+    assert cold.success and cold.lam_g is not None and cold.lam_x is not None
+    warm = ref.solve(pr, grid, cold.z, warm=cold)
+    assert warm.success, warm.status
+    assert abs(warm.cost - cold.cost) <= 1e-6 * cold.cost
+    assert warm.iterations < cold.iterations // 2, (warm.iterations, cold.iterations)
