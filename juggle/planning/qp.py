@@ -20,12 +20,13 @@ not converge on them (about 20,000 iterations at the best fixed rho: the Hessian
 number in these variables is about 1e9 after Jacobi scaling), but OSQP's *polish* solves the QP
 exactly once the active set is right, and the active set of the previous QP (the previous SQP
 iteration, or the previous plan in a replan) is nearly always right or one polish away. A
-solve therefore runs OSQP as an active-set method: from the previous solution (multipliers and
-step), one ADMM iteration and a polish, repeated from each returned point while it is not the
-QP's solution. A result is *exact* only if it satisfies the QP's optimality conditions,
-stationarity included (:func:`kkt_error`); without a warm start, or when the rounds do not
-reach it, the SQP solves the condensed QP instead (:mod:`juggle.planning.qp_dense`), whose ADMM
-finds an active set, and hands its multipliers back here (:meth:`SplineQP.set_warm`).
+solve therefore runs OSQP as an active-set method: from the previous multipliers and a zero
+step, one ADMM iteration and a polish, repeated from each returned point while it is not the
+QP's solution (and once more from the start with a larger ADMM rho). A result is *exact*
+only if it satisfies the QP's optimality conditions, stationarity included
+(:func:`kkt_error`); without a warm start, or when the rounds do not reach it, the SQP
+solves the condensed QP instead (:mod:`juggle.planning.qp_dense`), whose ADMM finds an
+active set, and hands its multipliers back here (:meth:`SplineQP.set_warm`).
 
 Scaling: the variables by the cost Hessian's diagonal (Jacobi), the rows by their typical
 magnitudes and then by their largest coefficient. Rows that bound a single free control
@@ -48,12 +49,14 @@ from juggle.planning.trajectory import NJ, NS
 
 _INF = 1e30  # OSQP_INFTY
 FULL_RECOVERY = 0.02  # scaled violation of a limit row that one QP step must remove at once
-POLISH_ROUNDS = 6  # active-set rounds from the warm start
+POLISH_ROUNDS = 4  # active-set rounds from the warm start (per rho)
 _OSQP_SETTINGS = dict(
     verbose=False, eps_abs=1e3, eps_rel=1e3, max_iter=1, check_termination=1,
     polishing=True, polish_refine_iter=4, warm_starting=True, adaptive_rho=False,
     scaling=0, rho=0.1, sigma=1e-6,
 )
+_RHO = float(_OSQP_SETTINGS["rho"])
+RETRY_RHO = 10.0  # ADMM's rho for the second set of rounds
 KKT_TOLERANCE = 1e-7  # scaled residuals of an exact solution (rows and gradients are O(1))
 
 
@@ -220,7 +223,6 @@ class SplineQP:
         self.d = np.ones(nv)
         self._h = np.ones(n)
         self._lam_rows: np.ndarray | None = None  # physical multipliers of the last solve
-        self._x_prev: np.ndarray | None = None  # its scaled step
         self._last_px: np.ndarray | None = None
         self._last_ax: np.ndarray | None = None
         self.last_scaled: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -314,16 +316,14 @@ class SplineQP:
         """Whether a previous solution is there to start the active set from."""
         return self._lam_rows is not None
 
-    def set_warm(self, lam_rows: np.ndarray, step: np.ndarray | None = None) -> None:
+    def set_warm(self, lam_rows: np.ndarray) -> None:
         """Start the next solve from these physical multipliers (n_rows,), in this QP's row
-        order, and, if given, this control point step (n,) [rad] (the dense QP's solution)."""
+        order (the dense QP's solution)."""
         self._lam_rows = np.array(lam_rows, dtype=float)
-        self._x_prev = None if step is None else np.asarray(step) / self.d
 
     def reset(self) -> None:
         """Forget the warm start (a new, unrelated problem)."""
         self._lam_rows = None
-        self._x_prev = None
 
     def discard(self) -> None:
         """Drop the OSQP workspace: the next solve sets it up afresh."""
@@ -387,7 +387,9 @@ class SplineQP:
         self.last_scaled = (lq, uq, row_scale)
         if self._lam_rows is not None:
             y0 = self._lam_rows * row_scale
-            x0 = self._x_prev if self._x_prev is not None else np.zeros(nv)
+            # the step from zero: the last step (the previous iteration's or plan's) is a
+            # worse start for the active set (137 of 150 replan QPs exact from it, 145 from 0)
+            x0 = np.zeros(nv)
         else:
             assert lam0 is not None
             y0 = np.zeros(self.n_rows)
@@ -429,35 +431,48 @@ class SplineQP:
     def _rounds(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray, lq: np.ndarray,
                 uq: np.ndarray, x: np.ndarray, y: np.ndarray, row_scale: np.ndarray,
                 count: int) -> QPResult:
-        """Active-set rounds: one ADMM iteration and a polish, from each returned point.
-        OSQP reports a polish as failed when the ADMM iterate was already as good, so every
-        returned point is judged by its optimality error alone."""
+        """Active-set rounds: one ADMM iteration and a polish, from each returned point,
+        starting from (x, y); if ``count`` rounds do not get there, ``count`` more from (x,
+        y) again with ADMM's rho at RETRY_RHO (measured on 150 replan QPs: 145 exact at rho
+        0.1, all but 2 with the retry). OSQP reports a polish as failed when the ADMM iterate
+        was already as good, so every returned point is judged by its optimality error
+        alone."""
         ext = self._setup_or_update(px, ax, q, lq, uq)
         self._p_mat.data[:] = px
         self._a_mat.data[:] = ax
         best: tuple[float, np.ndarray, np.ndarray] | None = None
         iters, rounds, run_time = 0, 0, 0.0
-        for _ in range(count):
-            ext.warm_start(x, y)
-            ext.solve()
-            info = ext.info
-            iters += int(info.iter)
-            rounds += 1
-            run_time += float(info.run_time)
-            xs, ys = np.array(ext.solution.x), np.array(ext.solution.y)
-            err = self._kkt(q, lq, uq, xs, ys)
-            if best is None or err < best[0]:
-                best = (err, xs, ys)
-            if err <= KKT_TOLERANCE:
+        x0, y0 = x, y
+        for rho in (_RHO, RETRY_RHO):
+            if rho != _RHO:
+                ext.update_rho(rho)
+            x, y = x0, y0
+            for _ in range(count):
+                ext.warm_start(x, y)
+                ext.solve()
+                info = ext.info
+                iters += int(info.iter)
+                rounds += 1
+                run_time += float(info.run_time)
+                xs, ys = np.array(ext.solution.x), np.array(ext.solution.y)
+                err = self._kkt(q, lq, uq, xs, ys)
+                if best is None or err < best[0]:
+                    best = (err, xs, ys)
+                if err <= KKT_TOLERANCE:
+                    break
+                x, y = xs, ys
+            if rho != _RHO:
+                ext.update_rho(_RHO)
+            assert best is not None
+            if best[0] <= KKT_TOLERANCE:
                 break
-            x, y = xs, ys
         assert best is not None
         err, x, y = best
         exact = err <= KKT_TOLERANCE
         lam_rows = y / row_scale
         self.last_lam_rows = lam_rows  # the best point's, exact or not (a warm start elsewhere)
         if exact:
-            self._lam_rows, self._x_prev = lam_rows, x.copy()
+            self._lam_rows = lam_rows
         status = "polished from the warm start" if exact else "inexact"
         return QPResult(True, exact, status, x * self.d, lam_rows[self.r_nl:],
                         float(np.abs(lam_rows[:self.r_nl]).max(initial=0.0)),

@@ -226,6 +226,7 @@ class SQPSolver:
         self._a0 = 1.0  # the step the line search starts from (below 1: the trust region)
         self._scaled_max = np.inf
         self._how = ""
+        self._win_sub = np.zeros((win.size, win.size))
 
     def reset(self) -> None:
         """Forget every QP warm start and workspace (after a numerical failure)."""
@@ -328,28 +329,62 @@ class SQPSolver:
         phys = max(float(nl.max(initial=0.0)), limits)
         return scaled, phys
 
-    def _convexify(self, r: np.ndarray, jac: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                   lam: np.ndarray | None) -> tuple[np.ndarray, int]:
-        """A positive definite Hessian for the spline QP, in its scaled variables: ``r``
-        itself if it is (Cholesky test); else, with the working set W (the nonlinear rows
-        with a multiplier, and the equality rows) and Y, Z orthonormal bases of the span of
-        W's gradients and of its null space: ``r`` modified in Y only, so that its Schur
-        complement there, ``S = (Y' r^-1 Y)^-1``, has no eigenvalue below a floor (negative
-        ones reflected). When the reduced Hessian ``Z' r Z`` is positive definite (near a
-        solution it is) the result is, and the step, when W is the QP's active set, stays
-        Newton's: the reduced Hessian is untouched. If the result is not positive definite
-        after all, the Schur complement of the kinematic window is modified instead
-        (:meth:`_convexify_window`). Returns (Hessian, eigenvalues replaced)."""
+    def _prepare_window(self, hc: np.ndarray) -> None:
+        """Per grid: what eliminating the control points outside the kinematic window takes
+        off the window block of the scaled cost Hessian ``hc`` (n, n) (there only the cost
+        curves: the Schur complement onto the window is that block minus this)."""
         d = self.qp.d
-        rs = r * d[:, None] * d[None, :]
-        rs = 0.5 * (rs + rs.T)
+        win, out = self._win, self._out
+        hs_oo = hc[np.ix_(out, out)] * d[out, None] * d[None, out]
+        hs_ow = hc[np.ix_(out, win)] * d[out, None] * d[None, win]
+        x = np.linalg.solve(np.linalg.cholesky(hs_oo), hs_ow)
+        self._win_sub = x.T @ x
+
+    def _window_schur(self, r: np.ndarray, damped: bool) -> np.ndarray:
+        """The Schur complement (w, w) of the scaled Hessian ``r`` onto the window's control
+        points: ``r`` is positive definite exactly when it is (outside the window ``r`` is the
+        cost Hessian, positive definite); ``damped``: ``r`` carries damping outside the window
+        too, so the per-grid elimination does not apply."""
+        d = self.qp.d
+        win = self._win
+        dw = d[win]
+        rs_ww = r[np.ix_(win, win)] * dw[:, None] * dw[None, :]
+        if damped:
+            out = self._out
+            rs_oo = r[np.ix_(out, out)] * d[out, None] * d[None, out]
+            rs_ow = r[np.ix_(out, win)] * d[out, None] * dw[None, :]
+            x = np.linalg.solve(np.linalg.cholesky(0.5 * (rs_oo + rs_oo.T)), rs_ow)
+            sub = x.T @ x
+        else:
+            sub = self._win_sub
+        schur = rs_ww - sub
+        return 0.5 * (schur + schur.T)
+
+    def _convexify(self, r: np.ndarray, jac: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                   lam: np.ndarray | None, damped: bool = False) -> tuple[np.ndarray, int]:
+        """A positive definite Hessian for the spline QP: ``r`` (n, n) itself if it is, else
+        ``r`` with its window block modified. Everything happens on S, the Schur complement
+        of the scaled ``r`` onto the kinematic window (w = 60 control point coordinates:
+        only there do the rows curve, and ``r`` is positive definite exactly when S is):
+        with the working set W (the nonlinear rows with a multiplier, and the equality rows;
+        their gradients live in the window) and Y an orthonormal basis of the span of W's
+        gradients, S is modified in Y only, so that its Schur complement there,
+        ``(Y' S^-1 Y)^-1``, has no eigenvalue below a floor (negative ones reflected). When
+        the reduced Hessian on W's null space is positive definite (near a solution it is)
+        the result is, and the step, when W is the QP's active set, stays Newton's: the
+        reduced Hessian is untouched. Otherwise S's own eigenvalues below a floor are
+        replaced (:meth:`_modify_window`). Returns (Hessian, eigenvalues replaced)."""
+        d = self.qp.d
+        win = self._win
+        dw = d[win]
+        schur = self._window_schur(r, damped)
         self._how = "pd"
-        if _is_pd(rs):
+        if _is_pd(schur):
             return r, 0
         w = lo == hi
         if lam is not None:
             w = w | (np.abs(lam * self.merit_scale) > 1e-9)
-        a = jac[w] * d[None, :]
+        a = jac[np.ix_(w, win)] * dw[None, :]
         norm = np.linalg.norm(a, axis=1)
         a = a[norm > 0] / norm[norm > 0, None]
         if a.shape[0] > 0:
@@ -357,7 +392,7 @@ class SQPSolver:
             diag = np.abs(np.diag(rr))
             y = y[:, diag > 1e-9 * max(float(diag.max(initial=0.0)), 1e-300)]
             try:
-                t = y.T @ np.linalg.solve(rs, y)  # S^-1
+                t = y.T @ np.linalg.solve(schur, y)  # the working set's S^-1
                 ev, v = np.linalg.eigh(0.5 * (t + t.T))
                 with np.errstate(divide="ignore"):
                     s_ev = 1.0 / ev  # the Schur complement's eigenvalues
@@ -366,34 +401,33 @@ class SQPSolver:
                 if np.all(np.isfinite(s_ev)):
                     s2 = np.where(bad, np.maximum(np.abs(s_ev), floor), s_ev)
                     yv = y @ v
-                    fixed = rs + (yv * (s2 - s_ev)) @ yv.T
-                    if _is_pd(fixed):
+                    change = (yv * (s2 - s_ev)) @ yv.T
+                    if _is_pd(schur + change):
                         self._how = "active"
-                        return fixed / d[:, None] / d[None, :], int(bad.sum())
+                        return self._with_window(r, change, dw), int(bad.sum())
             except np.linalg.LinAlgError:
                 pass
         self._how = "window"
-        return self._convexify_window(rs)
+        change, bad_n = self._modify_window(schur)
+        return self._with_window(r, change, dw), bad_n
 
-    def _convexify_window(self, rs: np.ndarray) -> tuple[np.ndarray, int]:
-        """``rs`` (scaled) with the Schur complement of the kinematic window modified: each of
-        its eigenvalues w below a floor (1e-8 of the largest) is replaced by
-        ``NEGATIVE_CURVATURE_SCALE * |w|`` (at least the floor). Outside the window ``rs`` is
-        the cost Hessian (positive definite), so the result is positive definite and differs
-        from ``rs`` inside the window only. Returns (Hessian, unscaled; eigenvalues
-        replaced)."""
-        d = self.qp.d
-        win, out = self._win, self._out
-        chol = np.linalg.cholesky(rs[np.ix_(out, out)])
-        x = np.linalg.solve(chol, rs[np.ix_(out, win)])
-        schur = rs[np.ix_(win, win)] - x.T @ x
-        w, v = np.linalg.eigh(0.5 * (schur + schur.T))
+    def _with_window(self, r: np.ndarray, change: np.ndarray, dw: np.ndarray) -> np.ndarray:
+        """``r`` with the scaled change (w, w) added to its window block."""
+        fixed = r.copy()
+        fixed[np.ix_(self._win, self._win)] += change / dw[:, None] / dw[None, :]
+        return fixed
+
+    @staticmethod
+    def _modify_window(schur: np.ndarray) -> tuple[np.ndarray, int]:
+        """The change (w, w) to the window's Schur complement that replaces each of its
+        eigenvalues w below a floor (1e-8 of the largest) by ``NEGATIVE_CURVATURE_SCALE *
+        |w|`` (at least the floor); eigenvalues replaced. Outside the window the Hessian is
+        the cost's (positive definite), so the result is positive definite."""
+        w, v = np.linalg.eigh(schur)
         floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
         bad = w < floor
         w2 = np.where(bad, np.maximum(NEGATIVE_CURVATURE_SCALE * np.abs(w), floor), w)
-        fixed = rs.copy()
-        fixed[np.ix_(win, win)] += (v * (w2 - w)) @ v.T
-        return fixed / d[:, None] / d[None, :], int(bad.sum())
+        return (v * (w2 - w)) @ v.T, int(bad.sum())
 
     def _convexify_dense(self, r: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, int]:
         """The condensed QP's Hessian (jerks): ``r`` if positive definite (in the QP's
@@ -459,6 +493,7 @@ class SQPSolver:
         hc = self.cost_hessian(sm)
         self._h = grid.h
         self.qp.set_grid(sm, np.diag(hc))
+        self._prepare_window(hc)
         if not warm:
             self.qp.reset()
         tblocks = self._knot_blocks(sm)
@@ -562,7 +597,8 @@ class SQPSolver:
         else the condensed QP (elastic if that is infeasible). Steps come back in the
         control points."""
         if (self.qp.warm or lam0 is not None) and not self._dense_inexact:
-            fixed, bad = self._convexify(data.hess, data.jac, data.lo, data.hi, lam)
+            fixed, bad = self._convexify(data.hess, data.jac, data.lo, data.hi, lam,
+                                         damped=damping > 0.0)
             sdata = _with_hess(data, fixed)
             res = self.qp.solve(sdata, lam0=lam0, convex=True)
             counts.add(res, dense=False)
@@ -619,7 +655,7 @@ class SQPSolver:
         dc = js.d_pinv @ res.step
         lam_rows = qp.spline_multipliers()
         if lam_rows is not None and not route.elastic:
-            self.qp.set_warm(lam_rows, dc)
+            self.qp.set_warm(lam_rows)
         return QPResult(True, res.exact, "condensed: " + res.status, dc, res.lam, res.lam_box,
                         res.slack, res.iterations, res.rounds, res.time, res.kkt)
 

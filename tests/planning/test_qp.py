@@ -9,7 +9,7 @@ from juggle.planning.condensing import JerkMap
 from juggle.planning.instances import random_instances
 from juggle.planning.planner import Planner
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
-from juggle.planning.qp import KKT_TOLERANCE, SplineQP, kkt_error
+from juggle.planning.qp import KKT_TOLERANCE, POLISH_ROUNDS, SplineQP, kkt_error
 
 CFG = load_config()
 
@@ -31,7 +31,7 @@ def captured(robot):
 
     planner.solver.solve = sqp
 
-    def solve(self, data, lam0=None, rounds=6, convex=False):
+    def solve(self, data, lam0=None, rounds=POLISH_ROUNDS, convex=False):
         res = original(self, data, lam0=lam0, rounds=rounds, convex=convex)
         if res.ok and self.last_scaled is not None:
             lq, uq, _ = self.last_scaled
