@@ -204,7 +204,8 @@ class SplineQP:
         self.hessian_mask = keep
         iu, ju = np.nonzero(np.triu(keep))
         self._p_struct, self._p_r, self._p_c = _pattern(iu, ju, (nv, nv))
-        self._p_diag = self._p_r == self._p_c
+        self._p_flat = self._p_r * nv + self._p_c
+        self._p_flat_t = self._p_c * nv + self._p_r
         self._lin = self._a_r < self.r_nl
         self._nl = ~self._lin
         self._nl_r = self._a_r[self._nl] - self.r_nl
@@ -212,8 +213,10 @@ class SplineQP:
         self._ax = np.zeros(self._a_r.size)
         self._a_mat = sp.csc_matrix((self._ax.copy(), self._a_struct.indices,
                                      self._a_struct.indptr), shape=self._a_struct.shape)
-        self._p_mat = sp.csc_matrix((np.zeros(self._p_r.size), self._p_struct.indices,
-                                     self._p_struct.indptr), shape=self._p_struct.shape)
+        # A' for the optimality check: the same arrays read as CSR (shares A's data)
+        self._a_t = sp.csr_matrix((self._a_mat.data, self._a_mat.indices, self._a_mat.indptr),
+                                  shape=(nv, self.n_rows))
+        self._p_full = np.zeros((nv, nv))  # the scaled Hessian of the last solve
         self._single_sorted = np.zeros(0, dtype=int)
         self._single_groups = np.zeros(0, dtype=int)
         self._single_coef = np.zeros(self.r_nl)
@@ -438,8 +441,12 @@ class SplineQP:
         was already as good, so every returned point is judged by its optimality error
         alone."""
         ext = self._setup_or_update(px, ax, q, lq, uq)
-        self._p_mat.data[:] = px
         self._a_mat.data[:] = ax
+        # OSQP's P: the stored upper triangle, mirrored
+        pf = np.zeros(self.n * self.n)
+        pf[self._p_flat_t] = px
+        pf[self._p_flat] = px
+        self._p_full = pf.reshape(self.n, self.n)
         best: tuple[float, np.ndarray, np.ndarray] | None = None
         iters, rounds, run_time = 0, 0, 0.0
         x0, y0 = x, y
@@ -480,14 +487,7 @@ class SplineQP:
 
     def _kkt(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, x: np.ndarray,
              y: np.ndarray) -> float:
-        p, a = self._p_mat, self._a_mat
-        px = p @ x + p.T @ x - self._p_diag_values() * x
-        return kkt_error_parts(px, q, a @ x, a.T @ y, lo, hi, y)
-
-    def _p_diag_values(self) -> np.ndarray:
-        out = np.zeros(self.n)
-        out[self._p_r[self._p_diag]] = self._p_mat.data[self._p_diag]
-        return out
+        return kkt_error_parts(self._p_full @ x, q, self._a_mat @ x, self._a_t @ y, lo, hi, y)
 
     def _setup_or_update(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray,
                          lq: np.ndarray, uq: np.ndarray):
