@@ -114,7 +114,9 @@ def run(node: Node) -> None:
                      plan_latency_us_p99=plan_lat.percentile(99),
                      planner_silent=silence.silent_for(now),
                      can_errors=getattr(link, "errors", 0),
-                     can_missed_before_run=getattr(link, "missed_before_run", 0))
+                     can_missed_before_run=getattr(link, "missed_before_run", 0),
+                     motor_clipped=link.driver.stats.torque_clipped
+                     if isinstance(link, CanRobotLink) else 0)
         node.beat()
     link.send_idle(node.clock.now())
     if isinstance(link, CanRobotLink):

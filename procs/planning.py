@@ -17,6 +17,7 @@ from collections import deque
 import numpy as np
 
 from juggle.model.robot import load_robot
+from juggle.planning.library import attach_library
 from juggle.planning.online import VACANT, OnlinePlanner
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
@@ -36,6 +37,7 @@ def run(node: Node) -> None:
     cfg, rt = node.cfg, node.cfg.runtime
     robot = load_robot(cfg.robot.model or None)
     online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+    attach_library(online.planner, cfg)  # cached by the supervisor before the start
     online.planner.solver.on_iteration = lambda _it: node.beat()  # alive inside a long solve
     # start offsets for new catches (cold solves) and for replans (warm, several times faster)
     # (from the plans that succeeded: a failed solve takes no effect, and its time is often

@@ -26,3 +26,27 @@ def add_config_args(parser: argparse.ArgumentParser, positional: bool = True) ->
 def config_from_args(args: argparse.Namespace) -> Config:
     """Load the configuration named by the parsed arguments."""
     return load_config(args.config, args.overrides)
+
+
+def prepare_library(cfg: Config) -> None:
+    """Build the plan library before a command plans (once per robot model and settings,
+    20-40 s; then cached), with a progress bar on a terminal and a line about it."""
+    if not cfg.planner.library:
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from juggle.model.robot import load_robot
+    from juggle.planning.library import ensure_library
+
+    err = Console(stderr=True)
+    bar = Progress(TextColumn("[bold]plan library[/] (once per model and settings)"),
+                   BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err,
+                   transient=True, disable=not err.is_terminal)
+    with bar:
+        task = bar.add_task("plans", total=None)
+        ensure_library(cfg, load_robot(cfg.robot.model or None),
+                       progress=lambda done, total: bar.update(task, completed=done,
+                                                               total=total),
+                       log=lambda m: None if m.startswith("plan library: ") and " from " in m
+                       else err.print(m, highlight=False))

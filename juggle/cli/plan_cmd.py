@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from juggle.cli.common import add_config_args, config_from_args
+from juggle.cli.common import add_config_args, config_from_args, prepare_library
 from juggle.config.schema import Config
 from juggle.errors import JuggleError
 from juggle.model.robot import load_robot
@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--compare", action="store_true",
                    help="also solve with IPOPT (the reference) and report the cost gap")
     p.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    p.add_argument("--library", action="store_true",
+                   help="start from the plan library's nearest plan, as the live planner "
+                   "does a new catch (default: the cold guess, which --compare gives IPOPT)")
     p.set_defaults(func=_run)
 
 
@@ -50,7 +53,7 @@ def summary(plan: Plan, cfg: Config) -> dict:
     """The plan's statistics as plain values (for tables and JSON)."""
     st = plan.stats
     out: dict = {
-        "status": plan.status, "ok": plan.ok, "message": st.message,
+        "status": plan.status, "ok": plan.ok, "message": st.message, "start": plan.start,
         "iterations": st.iterations, "qp_iterations": st.qp_iterations,
         "qp_ms": 1e3 * st.qp_time, "total_ms": 1e3 * st.total_time,
         "violation": st.violation, "cost": st.cost,
@@ -75,8 +78,15 @@ def _run(args: argparse.Namespace) -> int:
     robot = load_robot(cfg.robot.model or None)
     settings = PlannerSettings.from_config(cfg)
     planner = Planner(robot, settings)
+    if args.library:
+        from juggle.planning.library import attach_library
+
+        prepare_library(cfg)
+        attach_library(planner, cfg)
+        if planner.library is None:
+            raise JuggleError("--library: planner.library is false in this configuration")
     problem = problem_from_config(cfg)
-    plan = planner.plan(problem)
+    plan = planner.plan(problem, cold=not args.library)
     info = summary(plan, cfg)
     if args.compare:
         info["ipopt"] = _compare(robot, settings, planner, problem, plan)

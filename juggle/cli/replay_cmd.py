@@ -22,6 +22,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from juggle.cli.common import prepare_library
 from juggle.errors import JuggleError
 
 
@@ -51,11 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from juggle.runtime.logfiles import load_run
-    from juggle.runtime.replay import replay
+    from juggle.runtime.replay import replay, replay_config
 
     if args.max_diffs < 0:
         raise JuggleError(f"--max-diffs {args.max_diffs}: must be >= 0")
     run = load_run(args.logdir)
+    prepare_library(replay_config(run, args.overrides))
     err = Console(stderr=True)
     progress = Progress(TextColumn("[bold]replaying[/]"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("frames and planner calls"), TimeElapsedColumn(),

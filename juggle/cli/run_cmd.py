@@ -7,7 +7,7 @@ import sys
 import time
 from typing import Any
 
-from juggle.cli.common import add_config_args, config_from_args
+from juggle.cli.common import add_config_args, config_from_args, prepare_library
 from juggle.config.fields import ConfigError
 
 
@@ -51,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
         def view(sup: Any) -> None:
             live.update(render(taker.take(sup)))
 
+    prepare_library(cfg)
     sup = Supervisor(cfg, duration=args.duration, view=view)
     print(f"juggle run: log {sup.run_dir}", flush=True)
     if live is not None:

@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from juggle.cli.common import add_config_args, config_from_args
+from juggle.cli.common import add_config_args, config_from_args, prepare_library
 from juggle.errors import JuggleError
 from juggle.model.robot import load_robot
 
@@ -74,6 +74,7 @@ def _run(args: argparse.Namespace) -> int:
 
         check_video_path(args.record)
     cfg = config_from_args(args)
+    prepare_library(cfg)
     robot = load_robot(cfg.robot.model or None)
     settings = SessionSettings.from_config(
         cfg, balls=args.balls, throws=args.throws, frequency=args.frequency, seed=args.seed,

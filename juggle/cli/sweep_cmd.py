@@ -18,7 +18,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from juggle.cli.common import add_config_args, config_from_args
+from juggle.cli.common import add_config_args, config_from_args, prepare_library
 from juggle.config import Config
 from juggle.errors import JuggleError
 from juggle.sim.sweep import PointResult
@@ -53,6 +53,7 @@ def _run(args: argparse.Namespace) -> int:
         results = load_points(args.replot / "points")
         _write(results, cfg, args.out or args.replot, None)
         return 0
+    prepare_library(cfg)
     points = sweep_points(cfg, args.quick)
     if args.throws is not None:
         points = [replace(p, throws=args.throws) for p in points]

@@ -381,6 +381,19 @@ class PlannerConfig:
     )
     max_iterations: int = setting(80, "SQP iteration cap of a cold solve.", ge=1)
     max_iterations_warm: int = setting(8, "SQP iteration cap of a warm-started replan.", ge=1)
+    library: bool = setting(
+        True, "Start new catches from a library of converged plans over the catch workspace "
+        "(built once per robot model and settings, in parallel, and cached on disk: about "
+        "150 plans, 20-40 s the first time): ~6 SQP iterations instead of a cold solve's "
+        "15-20. false: every new catch is solved from the cold guess.",
+    )
+    library_spacing: float = setting(
+        0.05, "Spacing of the plan library's lattice of catch points [m].", gt=0.005, le=0.5,
+    )
+    library_iterations: int = setting(
+        10, "SQP iteration cap of a new catch started from the library; a start that gives "
+        "no usable plan falls back to the cold guess.", ge=1,
+    )
     max_step: float = setting(
         0.3, "Largest move of a B-spline control point in one SQP iteration of a new plan "
         "[rad] (a trust region: the first full steps from the cold guess are otherwise ~1 rad, "

@@ -26,7 +26,9 @@ Reactions to bad input:
   if there is none. Up to ``max_rejected`` rejections in a row are bridged so; the next one
   starts a safe stop.
 - a **measured state** that is malformed, non-finite, stale, from the future or over speed
-  (``velocity_margin * qd_max``) starts a safe stop at once.
+  (``velocity_margin * qd_max``) starts a safe stop at once. A usable state measured before
+  the tick (up to ``stale_after``) is carried to the tick time along its speed
+  (``q + qd * age``) for the tracking and hold laws.
 - a **non-finite torque** from the law sends zero torque this tick and starts a safe stop (or,
   in the stop itself, goes straight to idle); so does an exception inside the controller.
 
@@ -153,6 +155,12 @@ class Controller:
             return self._stop_tick(t, q, qd, state)
         t = float(t)
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        age = t - float(state_time)
+        if age > 0.0:
+            # the state was measured ``age`` before the tick (at most stale_after): carried to
+            # the tick time, so that the PD does not read the setpoint's progress since then
+            # as an error (10 rad/s over a 40 ms stall of the simulated WAM is 0.4 rad)
+            q = q + qd * age
         if trajectory is None:
             return self._hold(t, q, qd, Mode.HOLD, HOLDING)
         try:

@@ -63,7 +63,7 @@ class KnotModel:
         self.reason = ""
         self._kernels = None
         if backend != "numpy":
-            self._kernels = codegen.load("knots", _model_key(robot),
+            self._kernels = codegen.load("knots", model_key(robot),
                                          ("knot_jac", "knot_hess", "knot_values"),
                                          lambda: _casadi_functions(robot))
             if self._kernels is None:
@@ -184,7 +184,7 @@ class KnotModel:
         return out
 
 
-def _model_key(robot: RobotModel) -> str:
+def model_key(robot: RobotModel) -> str:
     """Everything the generated kernels depend on: the model's numbers and this module's
     layout (a change of either builds new kernels)."""
     m: Any = robot.pin_model

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -25,6 +25,7 @@ from juggle.model.knots import KnotModel
 from juggle.model.robot import RobotModel
 from juggle.planning.constraints import TaskRows
 from juggle.planning.grid import TimeGrid, make_grid
+from juggle.planning.library import PlanLibrary
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings, problem_error
 from juggle.planning.spline import SplineMap
 from juggle.planning.sqp import (
@@ -50,7 +51,11 @@ class Plan:
         plan for the
         controller, or None when it failed (or failed the dense check). grid: knot times.
         stats: solve statistics. verification: the dense check. release: ball position and
-        velocity at release [m, m/s], (3,) each. problem: what was solved.
+        velocity at release [m, m/s], (3,) each. problem: what was solved. multipliers:
+        (m,) of the task rows; qp_multipliers: of every row of the last QP (a replan's first
+        active set). start: where the solve started: ``warm`` (the previous
+        plan), ``library`` (the plan library's nearest plan), ``cold`` (the quintic guess)
+        or ``cold after library`` (the library start gave no usable plan).
     """
 
     status: str
@@ -61,6 +66,8 @@ class Plan:
     release: tuple[np.ndarray, np.ndarray] | None
     problem: CatchThrowProblem
     multipliers: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    start: str = ""
+    qp_multipliers: np.ndarray | None = field(repr=False, default=None)
 
     @property
     def ok(self) -> bool:
@@ -76,6 +83,7 @@ class Plan:
         return x + v * tau + 0.5 * GRAVITY * tau * tau
 
 
+WARM, LIBRARY, COLD, COLD_AFTER_LIBRARY = "warm", "library", "cold", "cold after library"
 REACH_TOLERANCE = 0.01  # [m]: a catch point the upright funnel cannot get closer to is refused
 
 
@@ -92,14 +100,19 @@ class Planner:
         self.rows = TaskRows(settings.shape, settings, self.knots)
         self.tr = Transcription(settings.shape, settings, self.rows)
         self.solver = SQPSolver(self.rows, settings)
+        self.library: PlanLibrary | None = None  # where new catches start (attach_library)
 
     def grid_for(self, problem: CatchThrowProblem) -> TimeGrid:
         s = self.settings
         return make_grid(s.shape, problem.t0, problem.t_catch, s.carry_time, s.recovery_time,
                          s.cone_time)
 
-    def plan(self, problem: CatchThrowProblem, warm: Plan | None = None) -> Plan:
-        """Solve ``problem``; ``warm``: a previous plan to start from (a replan).
+    def plan(self, problem: CatchThrowProblem, warm: Plan | None = None,
+             cold: bool = False) -> Plan:
+        """Solve ``problem``; ``warm``: a previous plan to start from (a replan). Without
+        one, a new catch starts from the nearest plan of :attr:`library` if there is one
+        (falling back to the cold guess when that does not give a usable plan), or from the
+        cold guess (``cold``: always).
 
         Never raises: a problem with non-finite or out-of-range values, an infeasible one, or
         a numerical failure inside the solve comes back as a ``failed`` plan whose message says
@@ -109,7 +122,7 @@ class Planner:
         if bad is not None:
             return self._failed(problem, None, bad, start)
         try:
-            return self._plan(problem, warm, start)
+            return self._plan(problem, warm, start, cold)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError,
                 ArithmeticError) as exc:
             # a numerical failure (an SVD that does not converge on a wild guess, ...): the
@@ -117,34 +130,62 @@ class Planner:
             self.solver.reset()
             return self._failed(problem, None, f"numerical failure: {exc}", start)
 
-    def _plan(self, problem: CatchThrowProblem, warm: Plan | None, start: float) -> Plan:
+    def _plan(self, problem: CatchThrowProblem, warm: Plan | None, start: float,
+              cold: bool) -> Plan:
         try:
             grid = self.grid_for(problem)
         except ValueError as exc:
             return self._failed(problem, None, str(exc), start)
-        lam0 = None
         sm = SplineMap(grid, self.settings.jerk_weight)
+        st = self.settings
         if warm is not None and warm.trajectory is not None:
             c0 = self.continue_points(problem, sm, warm.trajectory)
             lam0 = warm.multipliers if warm.multipliers.size else None
-            cap, is_warm = self.settings.max_iterations_warm, True
-        else:
-            q_catch = self.catch_pose(problem.catch, self.settings.rest_q)
-            miss = float(np.linalg.norm(self.kin.pose(q_catch).position - problem.catch))
-            if miss > REACH_TOLERANCE:
-                c = problem.catch
-                return self._failed(problem, grid, f"catch point ({c[0]:.3f}, {c[1]:.3f}, "
-                                    f"{c[2]:.3f}) m is out of reach (the funnel gets within "
-                                    f"{miss:.3f} m of it)", start)
-            c0 = sm.from_states(self.initial_states(problem, grid, q_catch))
-            cap, is_warm = self.settings.max_iterations, False
-        rti = self.settings.rti_tolerance if is_warm and self.settings.rti_tolerance > 0 else None
-        res = self.solver.solve(problem, grid, c0, cap, lam0=lam0, warm=is_warm,
-                                stop_violation=rti, sm=sm)
+            rti = st.rti_tolerance if st.rti_tolerance > 0 else None
+            return self._solve(problem, grid, sm, c0, st.max_iterations_warm, lam0, True,
+                               rti, start, WARM, qp_warm=warm.qp_multipliers)
+        # a catch point near a library plan's is reachable (that plan converged): no
+        # inverse kinematics to check it
+        entry = None if cold or self.library is None else self.library.nearest(problem.catch)
+        first: Plan | None = None
+        if entry is not None:
+            lib = self.library
+            assert lib is not None
+            c0 = self.library_points(problem, sm, entry)
+            first = self._solve(problem, grid, sm, c0, st.library_iterations,
+                                lib.multipliers[entry], False, None, start, LIBRARY,
+                                qp_warm=lib.qp_multipliers[entry])
+            # usable: converged, or stopped at the cap with every task row within the dense
+            # check's tolerance (a start that needs more is solved from the cold guess)
+            if first.ok and (first.status == CONVERGED or (
+                    first.verification is not None and first.verification.task_ok)):
+                return first
+        q_catch = self.catch_pose(problem.catch, st.rest_q)
+        miss = float(np.linalg.norm(self.kin.pose(q_catch).position - problem.catch))
+        if miss > REACH_TOLERANCE:
+            c = problem.catch
+            return self._failed(problem, grid, f"catch point ({c[0]:.3f}, {c[1]:.3f}, "
+                                f"{c[2]:.3f}) m is out of reach (the funnel gets within "
+                                f"{miss:.3f} m of it)", start)
+        c0 = sm.from_states(self.initial_states(problem, grid, q_catch))
+        plan = self._solve(problem, grid, sm, c0, st.max_iterations, None, False, None, start,
+                           COLD if first is None else COLD_AFTER_LIBRARY)
+        if first is not None:
+            plan = replace(plan, stats=_with(plan.stats, iterations=plan.stats.iterations
+                                             + first.stats.iterations))
+        return plan
+
+    def _solve(self, problem: CatchThrowProblem, grid: TimeGrid, sm: SplineMap,
+               c0: np.ndarray, cap: int, lam0: np.ndarray | None, warm: bool,
+               rti: float | None, start: float, origin: str,
+               qp_warm: np.ndarray | None = None) -> Plan:
+        """The SQP from ``c0`` and the dense check of its result."""
+        res = self.solver.solve(problem, grid, c0, cap, lam0=lam0, warm=warm,
+                                stop_violation=rti, sm=sm, qp_warm=qp_warm)
         stats = res.stats
         if stats.status == FAILED or not np.all(np.isfinite(res.states)):
-            return self._failed(problem, grid, stats.message or "no finite solution", start,
-                                stats)
+            return replace(self._failed(problem, grid, stats.message or "no finite solution",
+                                        start, stats), start=origin)
         traj: JointTrajectory | None = JointTrajectory(
             grid.knots.copy(), res.states.copy(), res.jerks.copy(), grid.t_catch,
             grid.t_release)
@@ -158,7 +199,8 @@ class Planner:
             stats = _with(stats, status=FAILED, message=f"dense check: {check.worst()}")
             traj = None
         stats = _with(stats, total_time=time.perf_counter() - start)
-        return Plan(status, traj, grid, stats, check, release, problem, res.lam)
+        return Plan(status, traj, grid, stats, check, release, problem, res.lam, origin,
+                    res.qp_lam)
 
     def _failed(self, problem: CatchThrowProblem, grid: TimeGrid | None, message: str,
                 start: float, stats: SolveStats | None = None) -> Plan:
@@ -246,6 +288,25 @@ class Planner:
         sm = SplineMap(self.grid_for(problem), self.settings.jerk_weight)
         c0 = self.continue_points(problem, sm, previous.trajectory)
         return sm.states(c0), sm.jerks(c0)
+
+    def library_points(self, problem: CatchThrowProblem, sm: SplineMap,
+                       entry: int) -> np.ndarray:
+        """A new catch's control points (N + 3, 4) from the library's plan ``entry``: from the
+        catch on its states exactly (the intervals after the catch have the same lengths on
+        every grid), the approach a quintic per joint from the start state to its catch
+        state, fitted in least squares."""
+        assert self.library is not None
+        kc = self.settings.shape.k_catch
+        knots = sm.grid.knots
+        post = self.library.post[entry]
+        target = np.empty((knots.size, NS))
+        catch = post[0]
+        target[:kc + 1] = _quintic(
+            (knots[0], problem.q0, problem.qd0, problem.qdd0),
+            (knots[kc], catch[:NJ], catch[NJ:2 * NJ], catch[2 * NJ:]), knots[:kc + 1])
+        target[0] = problem.start_state
+        target[kc:] = post
+        return sm.from_states(target, exact_from=kc)
 
     def initial_guess(self, problem: CatchThrowProblem, grid: TimeGrid
                       ) -> tuple[np.ndarray, np.ndarray]:

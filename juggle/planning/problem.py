@@ -56,6 +56,7 @@ class PlannerSettings:
     kernels: str = "auto"
     rti_tolerance: float = 0.0
     max_step: float = 0.0
+    library_iterations: int = 10
 
     @property
     def cone_slope(self) -> float:
@@ -84,6 +85,7 @@ class PlannerSettings:
             optimality_tolerance=p.optimality_tolerance,
             max_iterations=p.max_iterations, max_iterations_warm=p.max_iterations_warm,
             kernels=p.kernels, rti_tolerance=p.rti_tolerance, max_step=p.max_step,
+            library_iterations=p.library_iterations,
         )
 
 

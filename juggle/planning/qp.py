@@ -57,6 +57,7 @@ _OSQP_SETTINGS = dict(
 )
 _RHO = float(_OSQP_SETTINGS["rho"])
 RETRY_RHO = 10.0  # ADMM's rho for the second set of rounds
+RETRY_ADMM = 25  # ADMM iterations before the first polish of the third set
 KKT_TOLERANCE = 1e-7  # scaled residuals of an exact solution (rows and gradients are O(1))
 
 
@@ -315,6 +316,12 @@ class SplineQP:
         self._lin_row_scale = self._lin_scale * self._lin_equil
 
     @property
+    def multipliers(self) -> np.ndarray | None:
+        """The physical multipliers (n_rows,) of the last exact solve, in this QP's row order
+        (a copy), or None."""
+        return None if self._lam_rows is None else self._lam_rows.copy()
+
+    @property
     def warm(self) -> bool:
         """Whether a previous solution is there to start the active set from."""
         return self._lam_rows is not None
@@ -436,10 +443,11 @@ class SplineQP:
                 count: int) -> QPResult:
         """Active-set rounds: one ADMM iteration and a polish, from each returned point,
         starting from (x, y); if ``count`` rounds do not get there, ``count`` more from (x,
-        y) again with ADMM's rho at RETRY_RHO (measured on 150 replan QPs: 145 exact at rho
-        0.1, all but 2 with the retry). OSQP reports a polish as failed when the ADMM iterate
-        was already as good, so every returned point is judged by its optimality error
-        alone."""
+        y) again with ADMM's rho at RETRY_RHO, then ``count`` more whose first polish
+        follows RETRY_ADMM ADMM iterations. Measured on 150 replan QPs: 145 exact in the
+        first set, 148 with the second; on 121 QPs of new catches started from the plan
+        library, 109, 109 and 114. OSQP reports a polish as failed when the ADMM iterate was
+        already as good, so every returned point is judged by its optimality error alone."""
         ext = self._setup_or_update(px, ax, q, lq, uq)
         self._a_mat.data[:] = ax
         # OSQP's P: the stored upper triangle, mirrored
@@ -450,13 +458,18 @@ class SplineQP:
         best: tuple[float, np.ndarray, np.ndarray] | None = None
         iters, rounds, run_time = 0, 0, 0.0
         x0, y0 = x, y
-        for rho in (_RHO, RETRY_RHO):
+        for rho, admm in ((_RHO, 1), (RETRY_RHO, 1), (_RHO, RETRY_ADMM)):
             if rho != _RHO:
                 ext.update_rho(rho)
             x, y = x0, y0
-            for _ in range(count):
+            for i in range(count):
                 ext.warm_start(x, y)
-                ext.solve()
+                if i == 0 and admm > 1:
+                    self._admm_iterations(admm)
+                    ext.solve()
+                    self._admm_iterations(1)
+                else:
+                    ext.solve()
                 info = ext.info
                 iters += int(info.iter)
                 rounds += 1
@@ -484,6 +497,12 @@ class SplineQP:
         return QPResult(True, exact, status, x * self.d, lam_rows[self.r_nl:],
                         float(np.abs(lam_rows[:self.r_nl]).max(initial=0.0)),
                         np.zeros(self.m_nl), iters, rounds, run_time, float(err))
+
+    def _admm_iterations(self, k: int) -> None:
+        """Let OSQP run ``k`` ADMM iterations before its polish (the termination test, with
+        the huge tolerances, passes at the k-th)."""
+        assert self._solver is not None
+        self._solver.update_settings(max_iter=k, check_termination=k)
 
     def _kkt(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, x: np.ndarray,
              y: np.ndarray) -> float:

@@ -105,13 +105,15 @@ class SolveStats:
 @dataclass(frozen=True)
 class SQPResult:
     """The last iterate: control points (N + 3, 4), jerks (N, 4), knot states (N + 1, 12),
-    multipliers (m,), stats."""
+    multipliers (m,), stats, and the last exact spline QP's multipliers of every row (or
+    None)."""
 
     points: np.ndarray
     jerks: np.ndarray
     states: np.ndarray
     lam: np.ndarray
     stats: SolveStats
+    qp_lam: np.ndarray | None = None
 
 
 @dataclass
@@ -466,7 +468,8 @@ class SQPSolver:
     # ------------------------------------------------------------------ solve
     def solve(self, problem: CatchThrowProblem, grid: TimeGrid, c0: np.ndarray,
               max_iterations: int, lam0: np.ndarray | None = None, warm: bool = False,
-              stop_violation: float | None = None, sm: SplineMap | None = None) -> SQPResult:
+              stop_violation: float | None = None, sm: SplineMap | None = None,
+              qp_warm: np.ndarray | None = None) -> SQPResult:
         """Solve from the control points ``c0`` (N + 3, 4) (its first and last three are set
         from the start state and the rest state); ``lam0``: multipliers to start the Hessian
         and the active set with (a replan); ``warm``: keep the QPs' warm starts from the
@@ -475,7 +478,9 @@ class SQPSolver:
         than this fraction of its typical magnitude (the QP's row scales: 1 cm, 0.1 m/s,
         1 m/s^2, 10 N m, ...) and the joint limits met to ``tolerance`` (the status is then
         ``real_time`` unless the optimality test holds too). ``sm``: the spline map of
-        ``grid``, if the caller has one."""
+        ``grid``, if the caller has one. ``qp_warm``: multipliers of every row of the spline
+        QP (:attr:`SplineQP.multipliers` of a solve of a similar problem) to start its first
+        active set from."""
         st, rows = self.settings, self.rows
         start = time.perf_counter()
         if sm is None or sm.grid is not grid:
@@ -496,6 +501,8 @@ class SQPSolver:
         self._prepare_window(hc)
         if not warm:
             self.qp.reset()
+        if qp_warm is not None and qp_warm.shape == (self.qp.n_rows,):
+            self.qp.set_warm(qp_warm)
         tblocks = self._knot_blocks(sm)
         tkw = self._window_map(tblocks)
         win_valid = self._win  # the window's free columns, in _to_window's order
@@ -587,7 +594,7 @@ class SQPSolver:
                            counts.iterations, message, counts.convexified, counts.solves,
                            counts.exact, counts.dense, counts.admm_converged)
         lam_out = lam if lam is not None else np.zeros(rows.n_rows)
-        return SQPResult(c, jerks, states, lam_out, stats)
+        return SQPResult(c, jerks, states, lam_out, stats, self.qp.multipliers)
 
     # ------------------------------------------------------------------ one step
     def _solve_qp(self, data: QPData, vals: TaskValues, lam0: np.ndarray | None,

@@ -38,6 +38,7 @@ from juggle.config.fields import build
 from juggle.config.loader import apply_overrides
 from juggle.config.schema import Config
 from juggle.model.robot import load_robot
+from juggle.planning.library import attach_library
 from juggle.planning.online import Decision, OnlinePlanner, Prediction
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
@@ -382,7 +383,9 @@ def _sorted(recs: np.ndarray | None, dtype: np.dtype) -> np.ndarray:
 
 def _online_planner(cfg: Config) -> OnlinePlanner:
     robot = load_robot(cfg.robot.model or None)
-    return OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+    online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+    attach_library(online.planner, cfg)
+    return online
 
 
 def _calls(decisions: np.ndarray, tracks: np.ndarray, frames: np.ndarray,

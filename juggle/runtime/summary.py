@@ -97,8 +97,11 @@ def _status(st: np.ndarray | None) -> dict[str, Any]:
         return {}
     names = STATS["control"]
     last = st["stats"][-1]
-    return {"overruns": int(last[names.index("overruns")])
-            if math.isfinite(last[names.index("overruns")]) else None}
+    out: dict[str, Any] = {}
+    for key in ("overruns", "motor_clipped"):
+        v = last[names.index(key)]
+        out[key] = int(v) if math.isfinite(v) else None
+    return out
 
 
 def _control(ctl: np.ndarray | None, cfg: Config) -> dict[str, Any]:

@@ -152,6 +152,7 @@ class Supervisor:
     def run(self) -> Outcome:
         (self.run_dir / "config.yaml").write_text(yaml.safe_dump(plain(self.cfg),
                                                                  sort_keys=False))
+        self._prepare_library()
         write_channels(self.run_dir, self.specs, (*LOGGED, *SAMPLED))
         if not memory_ordering_ok():
             self._warn("this CPU is not x86-64: the channels' memory ordering is unverified")
@@ -395,6 +396,17 @@ class Supervisor:
         n["kind"], n["process"], n["message"] = text(kind, 16), text(process, 16), text(message)
         self.notes.publish(self.clock.now())
         self.notes_written.append((kind, process, message))
+
+    def _prepare_library(self) -> None:
+        """The planning process loads the plan library from the cache at its start (within
+        runtime.start_timeout): build it here first if it is not there."""
+        if "planning" not in self.names or not self.cfg.planner.library:
+            return
+        from juggle.model.robot import load_robot
+        from juggle.planning.library import ensure_library
+
+        ensure_library(self.cfg, load_robot(self.cfg.robot.model or None),
+                       log=lambda m: print(f"juggle run: {m}", file=self.out, flush=True))
 
     def _warn(self, message: str) -> None:
         print(f"juggle run: warning: {message}", file=self.out)

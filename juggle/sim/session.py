@@ -33,6 +33,7 @@ import numpy as np
 from juggle.config.schema import Config
 from juggle.control import Controller, ControllerSettings
 from juggle.model.robot import RobotModel
+from juggle.planning.library import attach_library
 from juggle.planning.online import OnlinePlanner, Prediction
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
@@ -145,6 +146,7 @@ class Session:
         self.mocap = SimMocap(cfg, rng_mocap)
         self.tracker = Tracker.from_config(cfg)
         self.online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+        attach_library(self.online.planner, cfg)
         self.controller = Controller(robot, ControllerSettings.from_config(cfg))
         self.workspace = Workspace(np.array(cfg.catch.workspace))
         self.dt = cfg.sim.timestep

@@ -78,6 +78,12 @@ def run_sweep(cfg: Config, points: list[SweepPoint], workers: int = 0,
     """Run every point, ``workers`` processes at a time (0: one per CPU); ``done`` is called
     with each finished point. Results come back in the order of ``points``."""
     n = workers or os.cpu_count() or 1
+    if cfg.planner.library and n > 1 and len(points) > 1:
+        # built once here, loaded by every worker (not built by two at once)
+        from juggle.model.robot import load_robot
+        from juggle.planning.library import ensure_library
+
+        ensure_library(cfg, load_robot(cfg.robot.model or None))
     jobs = [(cfg, p) for p in points]
     out: dict[SweepPoint, PointResult] = {}
     if n == 1 or len(jobs) == 1:

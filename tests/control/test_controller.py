@@ -272,6 +272,25 @@ def test_a_slightly_old_state_is_fine(ctl):
     assert cmd.mode is Mode.TRACK and not ctl.stopping
 
 
+def test_an_old_state_is_carried_to_the_tick_time(robot, inverse):
+    """A state measured ``age`` before the tick (within stale_after) is the state at the tick
+    moved by ``qd * age``: the PD sees the tracking error, not the setpoint's progress."""
+    s = replace(SET, stale_after=0.05)
+    traj = swing()
+    t, age = 0.237, 0.03
+    q_d, qd_d, qdd_d = traj.sample(t)
+    qd = qd_d + np.array([0.1, -0.2, 0.05, 0.3])
+    q_then = q_d - qd * age + np.array([0.01, -0.02, 0.03, -0.015])  # measured at t - age
+    old = Controller(robot, s).step(t, q_then, qd, t - age, traj)
+    fresh = Controller(robot, s).step(t, q_then + qd * age, qd, t, traj)
+    assert old.mode is Mode.TRACK
+    np.testing.assert_allclose(old.tau, fresh.tau, atol=1e-9)
+    np.testing.assert_allclose(old.tau, _law(inverse, s, (q_d, qd_d, qdd_d),
+                                             q_then + qd * age, qd), atol=1e-9)
+    # without the carry the PD would read 0.03 s of the swing as error
+    assert np.abs(_law(inverse, s, (q_d, qd_d, qdd_d), q_then, qd) - old.tau).max() > 1.0
+
+
 def test_overspeed_starts_damping(ctl, inverse):
     qd = V1.copy()
     qd[2] = -1.01 * SET.velocity_margin * QD_MAX[2]

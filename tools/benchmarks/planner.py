@@ -12,7 +12,10 @@ Instances: ``JUGGLE_BENCH_PLANS`` (default 50) seeded random catches across the 
   as the live planner runs them (``Planner.plan(problem, warm=previous)``);
 - IPOPT on each replan, warm-started from the same previous plan (the same initial
   trajectory as ours) and from its own previous solution's multipliers, with IPOPT's
-  warm-start options.
+  warm-start options;
+- new catches as the live planner solves them (the plan library's nearest plan, the cold
+  guess as the fallback): the same instance from rest, and from mid-motion (0.15 s into the
+  previous instance's recovery, the catch 0.5-0.8 s later), against a cold solve of it.
 
 The cost gap compares instances that both solvers converged on.
 """
@@ -27,7 +30,8 @@ import numpy as np
 from juggle.config import load_config
 from juggle.model.robot import load_robot
 from juggle.planning.instances import random_instances
-from juggle.planning.planner import Planner
+from juggle.planning.library import attach_library
+from juggle.planning.planner import LIBRARY, Planner
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from juggle.planning.sqp import CONVERGED
 
@@ -45,6 +49,16 @@ DESCRIPTION = {
     "cold_iterations_max": "SQP iterations of a cold solve, max",
     "cold_converged": "fraction of cold solves that converged",
     "cold_ok": "fraction of cold solves that passed the dense check (usable plans)",
+    "new_catch_ms_p50": "new catch (library start, cold fallback), from rest and mid-motion, "
+                        "median [ms]",
+    "new_catch_ms_p95": "new catch, p95 [ms] (target <= 50)",
+    "new_catch_ms_max": "new catch, max [ms]",
+    "new_catch_iterations_p50": "SQP iterations of a new catch, median",
+    "new_catch_iterations_p95": "SQP iterations of a new catch, p95",
+    "new_catch_from_library": "fraction of new catches the library start solved (no fallback)",
+    "new_catch_same_cost": "fraction of new catches within 0.1 % of the cold solve's cost",
+    "new_catch_worse_1pct": "fraction of new catches more than 1 % above the cold solve's cost",
+    "library_plans": "plans in the library (5 cm lattice over the catch workspace)",
     "replan_ms_p50": "warm-started replan, median [ms] (target <= 5)",
     "replan_ms_p95": "warm-started replan, p95 [ms] (target <= 10)",
     "replan_ms_max": "warm-started replan, max [ms]",
@@ -85,6 +99,8 @@ def run() -> dict[str, float]:
     settings = PlannerSettings.from_config(cfg)
     robot = load_robot()
     planner = Planner(robot, settings)
+    attach_library(planner, cfg, log=lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    assert planner.library is not None
     ref = ReferenceSolver(robot, settings)
     rng = np.random.default_rng(SEED + 1)
     cold_ms, cold_it, cold_conv, cold_ok = [], [], [], []
@@ -92,9 +108,11 @@ def run() -> dict[str, float]:
     rep_ms, rep_it, rep_conv, rep_ok = [], [], [], []
     ip_rep_ms, ip_rep_it, rep_ratio = [], [], []
     qp_solves = qp_admm = qp_exact = 0
+    new_ms, new_it, new_lib, new_gap = [], [], [], []
+    previous = None
     for i, problem in enumerate(random_instances(cfg, PLANS, SEED)):
         print(f"  instance {i + 1}/{PLANS}", file=sys.stderr, flush=True)
-        plan = planner.plan(problem)
+        plan = planner.plan(problem, cold=True)
         cold_ms.append(1e3 * plan.stats.total_time)
         cold_it.append(plan.stats.iterations)
         cold_conv.append(plan.status == CONVERGED)
@@ -141,6 +159,21 @@ def run() -> dict[str, float]:
             rep_ok.append(replan.ok)
             if replan.ok:
                 current = replan
+        starts = [problem]
+        if previous is not None and previous.ok:
+            t0 = previous.trajectory.t_release + 0.15
+            q, qd, qdd = previous.trajectory.sample(t0)
+            starts.append(CatchThrowProblem(t0, q, qd, qdd, t0 + float(rng.uniform(0.5, 0.8)),
+                                            problem.catch, problem.target))
+        for k, start in enumerate(starts):
+            new = planner.plan(start)
+            base = plan if k == 0 else planner.plan(start, cold=True)
+            new_ms.append(1e3 * new.stats.total_time)
+            new_it.append(new.stats.iterations)
+            new_lib.append(new.start == LIBRARY)
+            if new.ok and base.ok:
+                new_gap.append((new.stats.cost - base.stats.cost) / base.stats.cost)
+        previous = plan
     return {
         "instances": float(PLANS),
         "cold_ms_p50": _q(cold_ms, 50), "cold_ms_p95": _q(cold_ms, 95),
@@ -148,6 +181,13 @@ def run() -> dict[str, float]:
         "cold_iterations_p50": _q(cold_it, 50), "cold_iterations_p95": _q(cold_it, 95),
         "cold_iterations_max": float(max(cold_it)),
         "cold_converged": float(np.mean(cold_conv)), "cold_ok": float(np.mean(cold_ok)),
+        "new_catch_ms_p50": _q(new_ms, 50), "new_catch_ms_p95": _q(new_ms, 95),
+        "new_catch_ms_max": max(new_ms),
+        "new_catch_iterations_p50": _q(new_it, 50), "new_catch_iterations_p95": _q(new_it, 95),
+        "new_catch_from_library": float(np.mean(new_lib)),
+        "new_catch_same_cost": float(np.mean(np.abs(new_gap) <= 1e-3)) if new_gap else np.nan,
+        "new_catch_worse_1pct": float(np.mean(np.array(new_gap) > 0.01)) if new_gap else np.nan,
+        "library_plans": float(len(planner.library)),
         "replan_ms_p50": _q(rep_ms, 50), "replan_ms_p95": _q(rep_ms, 95),
         "replan_ms_max": max(rep_ms) if rep_ms else float("nan"),
         "replan_iterations_p50": _q(rep_it, 50), "replan_iterations_p95": _q(rep_it, 95),

@@ -44,6 +44,7 @@ from juggle.hardware.wam.errors import (
 )
 from juggle.hardware.wam.link import PuckLink
 from juggle.hardware.wam.properties import MotorMode, Prop
+from juggle.hardware.wam.protocol import MAX_TORQUE_COUNTS
 from juggle.hardware.wam.pucks import PuckInfo, PuckSetup
 from juggle.hardware.wam.safety import (
     IGNORE_VELOCITY_FAULTS,
@@ -55,6 +56,7 @@ from juggle.hardware.wam.safety import (
 )
 from juggle.hardware.wam.transmission import Transmission
 
+TORQUE_FAULT_MARGIN = 0.02  # commands saturate this fraction below the safety torque fault
 
 @dataclass(frozen=True)
 class DriverConfig:
@@ -108,6 +110,7 @@ class DriverStats:
     missed: int = 0  # reads that raised ReplyTimeoutError
     stray: int = 0  # frames nobody waited for (late replies, broadcasts, other traffic)
     safety_polls: int = 0  # GET MODE polls sent by the cycle
+    torque_clipped: int = 0  # torque commands with a motor saturated at count_limit
 
 
 class WamDriver:
@@ -129,6 +132,9 @@ class WamDriver:
         self.stats = DriverStats()
         self.transmission: Transmission | None = None
         self.armed = False
+        # the most torque counts a motor is sent: the pucks' ±8191, and below the safety
+        # module's torque fault once set_torque_limit has set one
+        self.count_limit = MAX_TORQUE_COUNTS
         self.safety_mode_seen: SafetyMode | None = None  # the last MODE the cycle's poll read
         self._slots: tuple[int, ...] = (0, 1, 2, 3)  # packed-torque slot of pucks 1-4 (PIDX - 1)
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # t, q, qd
@@ -189,10 +195,16 @@ class WamDriver:
         self.set_property(ids.SAFETY_MODULE, Prop.VL1, velocity_to_units(warning), verify=True)
 
     def set_torque_limit(self, fault: int, warning: int | None = None) -> None:
-        """TL2/TL1 [puck counts per motor]; warning defaults to 0.9 fault (libbarrett)."""
+        """TL2/TL1 [puck counts per motor]; warning defaults to 0.9 fault (libbarrett). From
+        then on every motor's command saturates TORQUE_FAULT_MARGIN below the fault, so that
+        a command the controller let through (its joint torque limits are per joint; a motor
+        of the J2/J3 differential carries both, and 150 N m at J1 alone is 9600 counts) does
+        not trip the safety module: the saturated commands are counted
+        (``stats.torque_clipped``)."""
         warning = int(0.9 * fault) if warning is None else warning
         self.set_property(ids.SAFETY_MODULE, Prop.TL2, int(fault), verify=True)
         self.set_property(ids.SAFETY_MODULE, Prop.TL1, int(warning), verify=True)
+        self.count_limit = min(MAX_TORQUE_COUNTS, int(fault * (1.0 - TORQUE_FAULT_MARGIN)))
 
     def ignore_velocity_faults(self, n: int = IGNORE_VELOCITY_FAULTS) -> None:
         """IFAULT: the safety module ignores the next ``n`` velocity faults."""
@@ -292,7 +304,9 @@ class WamDriver:
         if tau.shape != (4,) or not np.all(np.isfinite(tau)):
             raise WamError(f"joint torques must be 4 finite numbers, got {tau}")
         tr = self._tr()
-        counts = tr.joint_torque_to_counts(tau)
+        counts = tr.joint_torque_to_counts(tau, self.count_limit)
+        if np.any(np.abs(tr.motor_counts(tau)) > self.count_limit + 0.5):
+            self.stats.torque_clipped += 1
         slots = [0, 0, 0, 0]
         for i, slot in enumerate(self._slots):
             slots[slot] = int(counts[i])

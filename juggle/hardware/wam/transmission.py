@@ -97,10 +97,17 @@ class Transmission:
         """Joint torques (4,) [N m] of motor torques ``tau_m`` (4,) [N m]."""
         return self.j2mp.T @ np.asarray(tau_m, dtype=float)
 
-    def joint_torque_to_counts(self, tau: np.ndarray) -> np.ndarray:
-        """Puck torque counts (4,) int64 of joint torques [N m]: rounded, saturated ±8191."""
+    def joint_torque_to_counts(self, tau: np.ndarray,
+                               limit: int = MAX_TORQUE_COUNTS) -> np.ndarray:
+        """Puck torque counts (4,) int64 of joint torques [N m]: rounded, saturated at
+        ±``limit`` per motor (at most the pucks' ±8191)."""
+        lim = min(int(limit), MAX_TORQUE_COUNTS)
         counts = np.rint(self.ipnm * self.joint_torque_to_motor(tau))
-        return np.clip(counts, -MAX_TORQUE_COUNTS, MAX_TORQUE_COUNTS).astype(np.int64)
+        return np.clip(counts, -lim, lim).astype(np.int64)
+
+    def motor_counts(self, tau: np.ndarray) -> np.ndarray:
+        """The unsaturated puck torque counts (4,) [float] of joint torques [N m]."""
+        return self.ipnm * self.joint_torque_to_motor(tau)
 
     def counts_to_joint_torque(self, counts: np.ndarray) -> np.ndarray:
         """Joint torques (4,) [N m] of puck torque counts (4,)."""

@@ -19,9 +19,11 @@ from juggle.hardware.wam import (
     SafetyMode,
     SafetyStopError,
     WamError,
+    ids,
     open_bus,
 )
-from juggle.hardware.wam.properties import MotorMode, Stat
+from juggle.hardware.wam.driver import TORQUE_FAULT_MARGIN
+from juggle.hardware.wam.properties import MotorMode, Prop, Stat
 from juggle.hardware.wam.safety import Level
 from juggle.model import wam4
 
@@ -178,8 +180,29 @@ def test_torques_saturate_per_motor(rig):
     rig.activate_and_start()
     sent = rig.drv.send_torques(np.array([1000.0, 0.0, 0.0, 0.0]))
     rig.drv.read_state()
-    assert sent[0] == pytest.approx(127.4, abs=0.1)
+    # the pucks' 8191 counts are 127.4 N m at J1; the command stops 2 % below the fault
+    assert sent[0] == pytest.approx(127.4 * (1 - TORQUE_FAULT_MARGIN), abs=0.1)
     np.testing.assert_allclose(rig.emu.applied_torque(), sent)
+
+
+def test_a_command_beyond_the_torque_fault_saturates_below_it(rig):
+    """The joint torque limits allow 150 N m at J1 (9600 counts at its motor) and the
+    differential's motors carry J2 and J3 together: the driver holds every motor below the
+    safety module's torque fault instead of letting it trip, and counts it."""
+    rig.drv.set_torque_limit(8000)  # the emulator's fault
+    rig.activate_and_start()
+    tr = rig.drv.transmission
+    for tau in (np.array([150.0, 0.0, 0.0, 0.0]), np.array([0.0, 125.0, 40.0, 0.0]),
+                np.array([0.0, 0.0, 0.0, 60.0])):
+        rig.drv.send_torques(tau)
+        rig.drv.read_state()
+        assert np.abs(tr.joint_torque_to_counts(rig.emu.applied_torque())).max() <= 7840
+    assert rig.drv.stats.torque_clipped == 3
+    assert rig.drv.safety_mode() == SafetyMode.ACTIVE
+    small = rig.drv.send_torques(np.array([10.0, -5.0, 3.0, 1.0]))
+    np.testing.assert_allclose(small, [10.0, -5.0, 3.0, 1.0],
+                               atol=float(tr.torque_quantum().max()))
+    assert rig.drv.stats.torque_clipped == 3
 
 
 @pytest.mark.parametrize("joint", range(4))
@@ -220,8 +243,11 @@ def test_heartbeat_fault_when_the_driver_stops_its_cycle(make_rig):
 def test_torque_fault_from_the_configured_limit(rig):
     rig.drv.set_torque_limit(1000)
     assert rig.drv.safety_state().torque_fault == 1000
+    # the driver holds its commands below the fault it set (980 counts here); a lower fault
+    # set behind its back (another program, the pendant) still trips the safety module
+    rig.drv.set_property(ids.SAFETY_MODULE, Prop.TL2, 500, verify=True)
     rig.activate_and_start()
-    rig.drv.send_torques(np.array([0.0, 0.0, 0.0, 10.0]))  # 1500 counts at motor 4
+    rig.drv.send_torques(np.array([0.0, 0.0, 0.0, 10.0]))  # 1500 counts at motor 4: 980
     with pytest.raises(SafetyStopError):
         for _ in range(2 * FAST.safety_poll_every + 2):
             rig.drv.read_state()
