@@ -15,6 +15,8 @@ funnel has contype 2 as well. Balls added by the simulation scene use contype 1 
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from juggle.model import wam4
@@ -193,3 +195,17 @@ def _funnel_body(funnel: np.ndarray) -> list[str]:
         *_funnel_geoms("  "),
         "</body>",
     ]
+
+
+_NUMBER = re.compile(r"-?\d+\.?\d*(?:e[-+]?\d+)?")
+
+
+def same_model_text(a: str, b: str, rtol: float = 1e-12) -> bool:
+    """Whether two MJCF texts are the same model: the same text around the numbers, and the
+    numbers equal to ``rtol`` (numpy's last printed digit differs between builds)."""
+    text_a, text_b = _NUMBER.split(a), _NUMBER.split(b)
+    if text_a != text_b:
+        return False
+    x = np.array([float(m) for m in _NUMBER.findall(a)])
+    y = np.array([float(m) for m in _NUMBER.findall(b)])
+    return x.shape == y.shape and bool(np.allclose(x, y, rtol=rtol, atol=1e-14))

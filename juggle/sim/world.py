@@ -76,6 +76,8 @@ class World:
         self._region = (tuple(cfg.partner.region_min), tuple(cfg.partner.region_max))
         self._spots: list[list[float]] = []
         self.where = np.full(pool, PARKED)
+        self._free: list[int] = []  # the balls in flight (where == FREE), ascending
+        self._ball_of_geom: np.ndarray | None = None  # geom id -> pool ball, -1: not a ball
         self.on_floor_since = np.full(pool, np.nan)  # [s] since when a free ball lies low
         self.records: list[ThrowRecord] = []
         self.active: dict[int, ThrowRecord] = {}  # ball -> its open throw record
@@ -89,7 +91,7 @@ class World:
             self._place(i, park_position(i), np.zeros(3))
         for i in range(self.balls):
             self.partner.receive(i)
-            self.where[i] = PARTNER
+            self._set_where(i, PARTNER)
             self._place(i, self.partner.spot(len(self.partner.hand) - 1), np.zeros(3))
         self._mj.mj_forward(self.model, d)
 
@@ -151,7 +153,7 @@ class World:
 
     def nearest(self, p: np.ndarray) -> int | None:
         """The free ball nearest to ``p`` (3,) [m], if within :data:`MATCH_RADIUS`."""
-        free = np.flatnonzero(self.where == FREE)
+        free = np.array(self._free, dtype=int)
         if free.size == 0:
             return None
         pos = np.array([self.ball_position(int(b)) for b in free])
@@ -176,7 +178,7 @@ class World:
 
     def _launch(self, throw: PartnerThrow) -> None:
         b = throw.ball
-        self.where[b] = FREE
+        self._set_where(b, FREE)
         self.model.body_gravcomp[self.scene.ball_body[b]] = 0.0
         self._place(b, throw.origin, throw.velocity)
         rec = ThrowRecord(throw.index, throw.t, b, throw.target, throw.t_target)
@@ -191,7 +193,7 @@ class World:
             fresh = self._fresh_ball()
             if fresh is not None:
                 self.partner.receive(fresh)
-                self.where[fresh] = PARTNER
+                self._set_where(fresh, PARTNER)
                 self._place(fresh, self.partner.spot(0), np.zeros(3))
         step = HAND_SPEED * self.dt
         qpos = self.data.qpos
@@ -217,6 +219,11 @@ class World:
         return self._spots[k]
 
     # ------------------------------------------------------------------ physics helpers
+    def _set_where(self, ball: int, state: int) -> None:
+        """Where ``ball`` is now (FREE, PARTNER, PARKED); keeps the list of free balls."""
+        self.where[ball] = state
+        self._free = np.flatnonzero(self.where == FREE).tolist()
+
     def _place(self, ball: int, pos: np.ndarray, vel: np.ndarray) -> None:
         a, v = self.scene.ball_qpos[ball], self.scene.ball_qvel[ball]
         self.data.qpos[a:a + 3] = pos
@@ -225,12 +232,17 @@ class World:
         self.data.qvel[v + 3:v + 6] = 0.0
 
     def _drag(self) -> None:
-        xf = self.data.xfrc_applied
-        for b in np.flatnonzero(self.where == FREE):
-            v0 = self.scene.ball_qvel[b]
-            v = self.data.qvel[v0:v0 + 3]
-            xf[self.scene.ball_body[b], :3] = -self.ball_mass * self.drag_k * \
-                float(np.linalg.norm(v)) * v
+        """Quadratic air drag on the free balls: ``-m k |v| v`` as an applied force."""
+        if not self._free:
+            return
+        xf, qvel = self.data.xfrc_applied, self.data.qvel
+        c = -self.ball_mass * self.drag_k
+        sc = self.scene
+        for b in self._free:
+            v0 = int(sc.ball_qvel[b])
+            vx, vy, vz = qvel[v0:v0 + 3].tolist()
+            f = c * math.sqrt(vx * vx + vy * vy + vz * vz)
+            xf[int(sc.ball_body[b]), :3] = (f * vx, f * vy, f * vz)
 
     def _truth(self, t: float) -> None:
         if self.scene.collisions:
@@ -239,7 +251,7 @@ class World:
         (lx, ly, lz), (hx, hy, hz) = self._region
         qpos, qvel = self.data.qpos, self.data.qvel
         r2 = FUNNEL_RADIUS * FUNNEL_RADIUS
-        for b in np.flatnonzero(self.where == FREE).tolist():
+        for b in list(self._free):  # a ball reaching the partner or parked leaves the list
             a = int(self.scene.ball_qpos[b])
             x, y, z = qpos[a:a + 3].tolist()
             rec = self.active.get(b)
@@ -274,27 +286,30 @@ class World:
         n = d.ncon
         if n == 0:
             return
-        geoms = self.scene.ball_geom
-        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
-        both = np.isin(g1, geoms) & np.isin(g2, geoms)
+        ball_of = self._ball_of_geom
+        if ball_of is None:
+            ball_of = np.full(self.model.ngeom, -1, dtype=np.int64)
+            ball_of[np.asarray(self.scene.ball_geom)] = np.arange(len(self.scene.ball_geom))
+            self._ball_of_geom = ball_of
+        b1, b2 = ball_of[d.contact.geom1[:n]], ball_of[d.contact.geom2[:n]]
+        both = (b1 >= 0) & (b2 >= 0)
         if not both.any():
             return
-        index = {int(g): i for i, g in enumerate(geoms)}
-        for a, b in zip(g1[both], g2[both], strict=True):
-            for g in (int(a), int(b)):
-                rec = self.active.get(index[g])
+        for a, b in zip(b1[both].tolist(), b2[both].tolist(), strict=True):
+            for ball in (a, b):
+                rec = self.active.get(ball)
                 if rec is not None:
                     rec.collided = True
 
     def _to_partner(self, b: int) -> None:
-        self.where[b] = PARTNER
+        self._set_where(b, PARTNER)
         self.model.body_gravcomp[self.scene.ball_body[b]] = 1.0
         self.data.xfrc_applied[self.scene.ball_body[b], :] = 0.0
         self._place(b, self.ball_position(b), np.zeros(3))
         self.partner.receive(b)
 
     def _park(self, b: int) -> None:
-        self.where[b] = PARKED
+        self._set_where(b, PARKED)
         self.model.body_gravcomp[self.scene.ball_body[b]] = 1.0
         self.data.xfrc_applied[self.scene.ball_body[b], :] = 0.0
         self._place(b, park_position(b), np.zeros(3))

@@ -7,7 +7,7 @@ import pytest
 
 from juggle.errors import ModelError
 from juggle.model import wam4
-from juggle.model.mjcf import build_wam_mjcf
+from juggle.model.mjcf import build_wam_mjcf, same_model_text
 from juggle.model.robot import DEFAULT_MJCF, load_mujoco, load_robot
 
 _NUMBER = re.compile(r"-?\d+\.?\d*(?:e[-+]?\d+)?")
@@ -28,6 +28,15 @@ def test_committed_model_file_is_the_generator_output():
     assert committed[1].shape == generated[1].shape, "run: python tools/make_model.py"
     np.testing.assert_allclose(generated[1], committed[1], rtol=1e-12, atol=1e-14,
                                err_msg="run: python tools/make_model.py")
+    assert same_model_text(DEFAULT_MJCF.read_text(), build_wam_mjcf())
+
+
+def test_same_model_text_sees_a_changed_number_or_name():
+    text = build_wam_mjcf()
+    nums = _NUMBER.findall(text)
+    big = next(n for n in nums if abs(float(n)) > 0.1)
+    assert not same_model_text(text, text.replace(big, str(float(big) * 1.001), 1))
+    assert not same_model_text(text, text.replace('name="funnel"', 'name="tunnel"', 1))
 
 
 def test_reflected_rotor_inertia_through_the_differential():
