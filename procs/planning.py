@@ -3,14 +3,15 @@
 On every new ``balls`` record: the selected ball's touchdown prediction goes to
 :meth:`OnlinePlanner.update`; a new plan goes to the ``plan`` slot (the controller's) and the
 ``plans`` ring (the log); every call is logged in ``decisions``. A live plan starts after the
-measured solve time (:class:`~juggle.runtime.policies.LatencyEstimate`, one for new catches and
-one for the warm-started replans, which are several times faster), so that it is ready when it
-takes effect. The fault injection ``runtime.inject: planner_error`` raises inside the
-loop from ``runtime.inject_at`` on.
+measured solve time (:class:`~juggle.runtime.policies.StartOffsets`: new catches, small and
+large replans, primed by :func:`~juggle.planning.warmup.warm_up` before the run starts), so
+that it is ready when it takes effect. The fault injection ``runtime.inject: planner_error``
+raises inside the loop from ``runtime.inject_at`` on.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 
@@ -21,9 +22,10 @@ from juggle.planning.library import attach_library
 from juggle.planning.online import VACANT, OnlinePlanner
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
+from juggle.planning.warmup import warm_up
 from juggle.runtime.codec import encode_plan, prediction_of
 from juggle.runtime.node import Node
-from juggle.runtime.policies import LatencyEstimate, Window
+from juggle.runtime.policies import StartOffsets, Window
 from juggle.runtime.records import DECISIONS, text
 
 IDLE_SLEEP = 0.0005  # [s] between polls of the balls slot when nothing is new
@@ -39,13 +41,16 @@ def run(node: Node) -> None:
     online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
     attach_library(online.planner, cfg)  # cached by the supervisor before the start
     online.planner.solver.on_iteration = lambda _it: node.beat()  # alive inside a long solve
-    # start offsets for new catches (cold solves) and for replans (warm, several times faster)
-    # (from the plans that succeeded: a failed solve takes no effect, and its time is often
-    # the iteration cap's)
-    cold = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max, quantile=75, margin=1.3)
+    # start offsets for new catches and for small and large replans, from the plans that
+    # succeeded (a failed solve takes no effect, and its time is often the iteration cap's),
+    # primed by the warm-up solves
+    offsets = StartOffsets(cfg.planner.latency, rt.plan_latency_max, rt.plan_latency_window,
+                           rt.plan_latency_quantile, rt.plan_latency_margin)
+    for kind, times in warm_up(online.planner, cfg).items():
+        for t in times:
+            offsets.add(kind, t)
     kp, kd = np.asarray(cfg.control.kp), np.asarray(cfg.control.kd)
     period = 1.0 / cfg.control.rate_hz  # a late plan reaches the arm at the next tick
-    warm = LatencyEstimate(cfg.planner.latency, rt.plan_latency_max, quantile=75, margin=1.3)
     balls = node.reader("balls")
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
     solves, m2p = Window(500), Window(500)
@@ -66,8 +71,13 @@ def run(node: Node) -> None:
         prediction = prediction_of(rec)
         replan = (prediction is not None and prediction.ball == online.ball
                   and online.phase(now) == VACANT)  # OnlinePlanner's own test for a replan
-        latency = warm if replan else cold
-        online.latency = latency.value
+        current = online.current.problem if online.current is not None else None
+        kind = StartOffsets.kind(
+            replan, None if prediction is None else np.asarray(prediction.point),
+            math.nan if prediction is None else prediction.t,
+            None if current is None else np.asarray(current.catch),
+            math.nan if current is None else current.t_catch)
+        online.latency = offsets.value(kind)
         decision = online.update(now, prediction)
         calls += 1
         tried = decision.attempted
@@ -82,7 +92,7 @@ def run(node: Node) -> None:
         d["iterations"] = -1 if tried is None else tried.stats.iterations
         if tried is not None:
             if decision.plan is not None:
-                latency.add(tried.stats.total_time)
+                offsets.add(kind, tried.stats.total_time)
             solves.add(tried.stats.total_time * 1e3)
         d["decision"] = DECISIONS.index(decision.code)
         d["plan_seq"] = plan.seq

@@ -102,11 +102,26 @@ class RuntimeConfig:
         "safety module faulted on the torque).", gt=0,
     )
     plan_latency_max: float = setting(
-        0.55, "Live plans start after the measured solve time (p75 of the last 20 successful "
-        "solves, times 1.3, kept apart for new catches and for warm replans; at least "
-        "planner.latency), at most this long after the prediction [s]. Only a slow machine "
-        "reaches it: on the 2-core VM cold solves take 0.4-0.6 s, and 0.35 withdrew most new "
-        "catches as late (33 % of the throws returned in a 25 s run, 60 % with 0.55).", gt=0,
+        0.55, "Live plans start after the measured solve time (runtime.plan_latency_quantile "
+        "of the last runtime.plan_latency_window successful solves, times "
+        "runtime.plan_latency_margin, kept apart for new catches and for warm replans; at "
+        "least planner.latency), at most this long after the prediction [s]. Only a slow "
+        "machine reaches it.", gt=0,
+    )
+    plan_latency_quantile: float = setting(
+        100.0, "... the quantile [%] of the recent solve times that sets a live plan's start "
+        "offset (100: the slowest of them). A plan whose solve takes longer is ready after "
+        "its own start: p75 left 10 % of a SIL run's plans late (the planner process shares "
+        "its CPU with the control loop, whose preemptions stretch a solve by 1.4x).",
+        gt=0, le=100,
+    )
+    plan_latency_margin: float = setting(
+        1.5, "... times this margin (a SIL run: 2.1 % of the plans late with 1.2, 1.0 % with "
+        "1.5; the slowest new catches of the window then start about 0.2 s after their "
+        "prediction).", ge=1.0, le=5.0,
+    )
+    plan_latency_window: int = setting(
+        20, "... over this many recent successful solves (of each kind).", ge=1, le=1000,
     )
     ring_seconds: float = setting(
         8.0, "Each ring channel holds this long of its stream [s] (a logger stalled for less "

@@ -380,7 +380,12 @@ class PlannerConfig:
         "cost.", gt=0, lt=1,
     )
     max_iterations: int = setting(80, "SQP iteration cap of a cold solve.", ge=1)
-    max_iterations_warm: int = setting(8, "SQP iteration cap of a warm-started replan.", ge=1)
+    max_iterations_warm: int = setting(
+        3, "SQP iteration cap of a warm-started replan: one that needs more (its prediction "
+        "moved by several cm) ends there with its last iterate if that passes the dense "
+        "check, and the next replan goes on from it. The live planner's late plans were "
+        "replans of 4-6 iterations; a lockstep session of 100 throws returned 94 % with a "
+        "cap of 8, 3 and 2 alike.", ge=1)
     library: bool = setting(
         True, "Start new catches from a library of converged plans over the catch workspace "
         "(built once per robot model and settings, in parallel, and cached on disk: about "

@@ -22,9 +22,13 @@ exactly once the active set is right, and the active set of the previous QP (the
 iteration, or the previous plan in a replan) is nearly always right or one polish away. A
 solve therefore runs OSQP as an active-set method: from the previous multipliers and a zero
 step, one ADMM iteration and a polish, repeated from each returned point while it is not the
-QP's solution (and once more from the start with a larger ADMM rho). A result is *exact*
-only if it satisfies the QP's optimality conditions, stationarity included
-(:func:`kkt_error`); without a warm start, or when the rounds do not reach it, the SQP
+QP's solution. When those rounds do not get there, the QP on the warm start's active set is
+solved directly, with a few primal-dual active-set updates (:mod:`juggle.planning.kkt`:
+OSQP's polish rejects its own solution when the ADMM iterate it started from looked better,
+and then hands back that iterate), and only then OSQP's rounds run again from the start with a
+larger ADMM rho. A result is *exact* only if it satisfies the QP's optimality conditions,
+stationarity included (:func:`~juggle.planning.kkt.kkt_error`); without a warm start, or when
+none of this reaches it, the SQP
 solves the condensed QP instead (:mod:`juggle.planning.qp_dense`), whose ADMM finds an
 active set, and hands its multipliers back here (:meth:`SplineQP.set_warm`).
 
@@ -37,6 +41,7 @@ active rows solves a singular system.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +49,7 @@ import osqp
 import scipy.sparse as sp
 
 from juggle.planning import hull
+from juggle.planning.kkt import KKT_TOLERANCE, kkt_error_parts, solve_on_active_set
 from juggle.planning.spline import DEGREE, SplineMap
 from juggle.planning.trajectory import NJ, NS
 
@@ -58,7 +64,6 @@ _OSQP_SETTINGS = dict(
 _RHO = float(_OSQP_SETTINGS["rho"])
 RETRY_RHO = 10.0  # ADMM's rho for the second set of rounds
 RETRY_ADMM = 25  # ADMM iterations before the first polish of the third set
-KKT_TOLERANCE = 1e-7  # scaled residuals of an exact solution (rows and gradients are O(1))
 
 
 @dataclass(frozen=True)
@@ -442,11 +447,15 @@ class SplineQP:
                 uq: np.ndarray, x: np.ndarray, y: np.ndarray, row_scale: np.ndarray,
                 count: int) -> QPResult:
         """Active-set rounds: one ADMM iteration and a polish, from each returned point,
-        starting from (x, y); if ``count`` rounds do not get there, ``count`` more from (x,
-        y) again with ADMM's rho at RETRY_RHO, then ``count`` more whose first polish
-        follows RETRY_ADMM ADMM iterations. Measured on 150 replan QPs: 145 exact in the
-        first set, 148 with the second; on 121 QPs of new catches started from the plan
-        library, 109, 109 and 114. OSQP reports a polish as failed when the ADMM iterate was
+        starting from (x, y); if ``count`` rounds do not get there, the QP solved directly on
+        the active set of y and then of the best point
+        (:func:`~juggle.planning.kkt.solve_on_active_set`; on 205 replans of a live SIL run
+        this took the replans that fell back to the condensed QP from 13 to 1, and their p95
+        from 19 to 8 ms), then ``count`` more rounds from (x, y) with ADMM's rho at RETRY_RHO,
+        then ``count`` more whose first polish follows RETRY_ADMM ADMM iterations. Measured
+        (before the direct solve) on 150 replan QPs: 145 exact in the first set, 148 with
+        the second; on 121 QPs of new catches started from the plan library, 109, 109 and
+        114. OSQP reports a polish as failed when the ADMM iterate was
         already as good, so every returned point is judged by its optimality error alone."""
         ext = self._setup_or_update(px, ax, q, lq, uq)
         self._a_mat.data[:] = ax
@@ -458,6 +467,7 @@ class SplineQP:
         best: tuple[float, np.ndarray, np.ndarray] | None = None
         iters, rounds, run_time = 0, 0, 0.0
         x0, y0 = x, y
+        status = "polished from the warm start"
         for rho, admm in ((_RHO, 1), (RETRY_RHO, 1), (_RHO, RETRY_ADMM)):
             if rho != _RHO:
                 ext.update_rho(rho)
@@ -486,14 +496,30 @@ class SplineQP:
             assert best is not None
             if best[0] <= KKT_TOLERANCE:
                 break
+            if rho == _RHO and admm == 1:
+                # the first rounds did not get there: the QP on the warm start's active set,
+                # then on the best point's, solved directly (juggle.planning.kkt); OSQP's
+                # other rounds only if neither is the solution
+                t0 = time.perf_counter()
+                for guess, how in ((y0, "warm"), (best[2], "rounds'")):
+                    found = solve_on_active_set(self._p_full, q, self._a_mat, lq, uq, guess)
+                    if found is not None and found[0] < best[0]:
+                        best = found
+                    if best[0] <= KKT_TOLERANCE:
+                        status = f"exact on the {how} active set"
+                        break
+                run_time += time.perf_counter() - t0
+                if best[0] <= KKT_TOLERANCE:
+                    break
         assert best is not None
+        if best[0] > KKT_TOLERANCE:
+            status = "inexact"
         err, x, y = best
         exact = err <= KKT_TOLERANCE
         lam_rows = y / row_scale
         self.last_lam_rows = lam_rows  # the best point's, exact or not (a warm start elsewhere)
         if exact:
             self._lam_rows = lam_rows
-        status = "polished from the warm start" if exact else "inexact"
         return QPResult(True, exact, status, x * self.d, lam_rows[self.r_nl:],
                         float(np.abs(lam_rows[:self.r_nl]).max(initial=0.0)),
                         np.zeros(self.m_nl), iters, rounds, run_time, float(err))
@@ -533,33 +559,6 @@ class SplineQP:
                                      f"(exit flag {flag})")
         self._last_px, self._last_ax = px, ax
         return self._solver._solver
-
-
-def kkt_error_parts(px: np.ndarray, q: np.ndarray, ax: np.ndarray, aty: np.ndarray,
-                    lo: np.ndarray, hi: np.ndarray, y: np.ndarray) -> float:
-    """:func:`kkt_error` from the products ``P x``, ``A x`` and ``A' y``."""
-    if not (np.all(np.isfinite(px)) and np.all(np.isfinite(aty))):
-        return np.inf
-    prim = float(max(np.max(lo - ax, initial=0.0), np.max(ax - hi, initial=0.0)))
-    size = max(1.0, float(np.abs(q).max(initial=0.0)), float(np.abs(px).max(initial=0.0)))
-    stat = float(np.abs(px + q + aty).max(initial=0.0)) / size
-    # complementarity: y > 0 only where the upper bound holds with equality, y < 0 at lower
-    gap_hi = np.minimum(hi - ax, 1e3)
-    gap_lo = np.minimum(ax - lo, 1e3)
-    comp = float(max(np.max(np.maximum(y, 0.0) * gap_hi, initial=0.0),
-                     np.max(np.maximum(-y, 0.0) * gap_lo, initial=0.0)))
-    return max(prim, stat, comp)
-
-
-def kkt_error(p: sp.spmatrix, q: np.ndarray, a: sp.spmatrix, lo: np.ndarray, hi: np.ndarray,
-              x: np.ndarray, y: np.ndarray) -> float:
-    """How far (x, y) is from solving ``min x'Px/2 + q'x, lo <= Ax <= hi`` (``p``: the full
-    symmetric matrix; OSQP's signs: y > 0 on upper bounds): the largest of the primal
-    violation, the stationarity residual ``|Px + q + A'y|`` relative to its terms' size, and
-    the complementarity (a multiplier on a row away from that bound), all in scaled units."""
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        return np.inf
-    return kkt_error_parts(p @ x, q, a @ x, a.T @ y, lo, hi, y)
 
 
 def _pattern(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]

@@ -32,14 +32,8 @@ import osqp
 import scipy.sparse as sp
 
 from juggle.planning import hull
-from juggle.planning.qp import (
-    KKT_TOLERANCE,
-    QPData,
-    QPResult,
-    kkt_error,
-    limit_bounds,
-    recovery_bounds,
-)
+from juggle.planning.kkt import KKT_TOLERANCE, kkt_error
+from juggle.planning.qp import QPData, QPResult, limit_bounds, recovery_bounds
 from juggle.planning.trajectory import NJ, NS
 
 # solved, solved inaccurately, or stopped at the iteration cap (osqp 1.x status values)

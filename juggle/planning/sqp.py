@@ -609,6 +609,9 @@ class SQPSolver:
             sdata = _with_hess(data, fixed)
             res = self.qp.solve(sdata, lam0=lam0, convex=True)
             counts.add(res, dense=False)
+            if _DEBUG and not res.exact:
+                print(f"   spline qp not exact: {res.status} {res.iterations}/{res.rounds} "
+                      f"{res.time * 1e3:.2f} ms kkt {res.kkt:.1e} ok {res.ok}")
             if res.exact:
                 counts.convexified += bad
                 return res, _Route(False, sdata)

@@ -5,6 +5,8 @@
 - :class:`PlannerSilence`: what the control process does when the planner stops beating.
 - :class:`InvalidRun`: consecutive invalid mocap frames, and when they become a fault.
 - :class:`LatencyEstimate`: how far ahead a live plan must start to cover its solve time.
+- :class:`StartOffsets`: one such estimate per kind of planner call (new catch, small and
+  large replan).
 """
 
 from __future__ import annotations
@@ -133,8 +135,64 @@ class LatencyEstimate:
             self._solves.append(solve_time)
 
     @property
+    def samples(self) -> int:
+        """Solve times held (at most ``size``)."""
+        return len(self._solves)
+
+    @property
     def value(self) -> float:
         if not self._solves:
             return self.floor
         q = float(np.percentile(np.fromiter(self._solves, float), self.quantile)) * self.margin
         return min(max(q, self.floor), self.ceiling)
+
+
+# A replan whose prediction moved less than this from the plan's own (catch point [m], catch
+# time [s]) is a small one: on 205 replans of a SIL run, 185 took one SQP iteration (catch
+# moved 1.2 mm at p50, 10 mm at most), those of 2-3 iterations had moved 11-110 mm; the slow
+# large ones would set the start offset of every small one.
+SMALL_REPLAN = (0.005, 0.005)
+
+NEW_CATCH, SMALL_REPLAN_KIND, LARGE_REPLAN_KIND = "new catch", "small replan", "large replan"
+
+
+class StartOffsets:
+    """The start offsets of live plans: a :class:`LatencyEstimate` for new catches, one for
+    replans whose prediction moved little (:data:`SMALL_REPLAN`) and one for the others, all
+    with the same settings (``floor``, ``ceiling`` [s], ``size``, ``quantile`` [%],
+    ``margin``)."""
+
+    def __init__(self, floor: float, ceiling: float, size: int, quantile: float,
+                 margin: float) -> None:
+        self.estimates = {k: LatencyEstimate(floor, ceiling, size, quantile, margin)
+                          for k in (NEW_CATCH, SMALL_REPLAN_KIND, LARGE_REPLAN_KIND)}
+
+    @staticmethod
+    def kind(replan: bool, catch: np.ndarray | None = None, t_catch: float = math.nan,
+             planned_catch: np.ndarray | None = None, planned_t: float = math.nan) -> str:
+        """The kind of a call: a new catch unless ``replan``; a replan is small when its
+        prediction (``catch`` (3,) [m], ``t_catch`` [s]) is within :data:`SMALL_REPLAN` of
+        the current plan's (``planned_catch``, ``planned_t``)."""
+        if not replan:
+            return NEW_CATCH
+        if catch is None or planned_catch is None:
+            return LARGE_REPLAN_KIND
+        moved = float(np.linalg.norm(np.asarray(catch) - np.asarray(planned_catch)))
+        late = abs(t_catch - planned_t)
+        if moved < SMALL_REPLAN[0] and late < SMALL_REPLAN[1]:
+            return SMALL_REPLAN_KIND
+        return LARGE_REPLAN_KIND
+
+    def value(self, kind: str) -> float:
+        """The start offset [s] for a call of ``kind``. A large replan is never given less
+        than a small one, and before its first solve it gets a new catch's offset."""
+        est = self.estimates
+        if kind == LARGE_REPLAN_KIND:
+            large = est[LARGE_REPLAN_KIND]
+            prior = large.value if large.samples else est[NEW_CATCH].value
+            return max(prior, est[SMALL_REPLAN_KIND].value)
+        return est[kind].value
+
+    def add(self, kind: str, solve_time: float) -> None:
+        """A successful solve of ``kind`` took ``solve_time`` [s]."""
+        self.estimates[kind].add(solve_time)

@@ -42,6 +42,7 @@ from juggle.planning.library import attach_library
 from juggle.planning.online import Decision, OnlinePlanner, Prediction
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
+from juggle.planning.warmup import warm_up
 from juggle.runtime.codec import encode_balls, encode_event, frame_markers, prediction_of
 from juggle.runtime.logfiles import LogError, RunLog
 from juggle.runtime.records import BALLS, DECISION, DECISIONS, EVENT, FRAME, untext
@@ -385,6 +386,7 @@ def _online_planner(cfg: Config) -> OnlinePlanner:
     robot = load_robot(cfg.robot.model or None)
     online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
     attach_library(online.planner, cfg)
+    warm_up(online.planner, cfg)  # as the live planning process did: the same solver state
     return online
 
 

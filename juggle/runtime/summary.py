@@ -81,9 +81,16 @@ def _planner(dec: np.ndarray | None) -> dict[str, Any]:
     codes = Counter(DECISIONS[int(c)] for c in dec["decision"])
     solved = dec["solve_s"][np.isfinite(dec["solve_s"])]
     span = float(dec["t"][-1] - dec["t"][0]) if len(dec) > 1 else math.nan
+    # a plan is late when its solve took longer than the start offset it was planned with:
+    # it is ready after its own start time (withdrawn, or joined by the arm mid-way)
+    code = dec["decision"]
+    made = (code == DECISIONS.index("planned")) | (code == DECISIONS.index("late"))
+    late = int((made & (dec["solve_s"] > dec["latency"])).sum())
+    n_made = int(made.sum())
     return {
         "calls": len(dec), "plans": codes.get("planned", 0), "failed": codes.get("failed", 0),
         "withdrawn_late": codes.get("late", 0),
+        "late_plans": late, "late_plan_fraction": _num(late / n_made) if n_made else None,
         "skipped": codes.get("skipped", 0),
         "solve_ms_p50": _pct(solved, 50, 1e3), "solve_ms_p99": _pct(solved, 99, 1e3),
         "plan_rate_hz": _num(codes.get("planned", 0) / span, 3) if span > 0 else None,

@@ -45,7 +45,7 @@ def test_the_key_follows_what_the_plans_depend_on(planner, robot):
     key = lib_.library_key(robot, planner.settings, pts)
     other = PlannerSettings.from_config(load_config(None, ["planner.jerk_weight=0.02"]))
     assert lib_.library_key(robot, other, pts) != key
-    same = PlannerSettings.from_config(load_config(None, ["planner.max_iterations_warm=3",
+    same = PlannerSettings.from_config(load_config(None, ["planner.max_iterations_warm=5",
                                                           "planner.library_iterations=4"]))
     assert lib_.library_key(robot, same, pts) == key
     assert lib_.library_key(robot, planner.settings, pts[1:]) != key

@@ -7,9 +7,10 @@ import scipy.sparse as sp
 from juggle.config import load_config
 from juggle.planning.condensing import JerkMap
 from juggle.planning.instances import random_instances
+from juggle.planning.kkt import KKT_TOLERANCE, kkt_error
 from juggle.planning.planner import Planner
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
-from juggle.planning.qp import KKT_TOLERANCE, POLISH_ROUNDS, SplineQP, kkt_error
+from juggle.planning.qp import POLISH_ROUNDS, SplineQP
 
 CFG = load_config()
 

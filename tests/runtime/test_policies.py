@@ -9,11 +9,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from juggle.runtime.policies import (
+    LARGE_REPLAN_KIND,
+    NEW_CATCH,
+    SMALL_REPLAN_KIND,
     Heartbeats,
     InvalidRun,
     LatencyEstimate,
     PlannerSilence,
     Stall,
+    StartOffsets,
     Window,
 )
 
@@ -216,3 +220,33 @@ def test_latency_forgets_old_solves():
     for _ in range(3):
         est.add(0.1)
     assert est.value == pytest.approx(0.1)
+
+
+# -- StartOffsets ----------------------------------------------------------------------------
+
+
+def test_calls_are_sorted_into_new_catches_small_and_large_replans():
+    catch = np.array([0.5, 0.0, 1.0])
+    assert StartOffsets.kind(False) == NEW_CATCH
+    assert StartOffsets.kind(True, catch + [0.002, 0, 0], 1.002, catch, 1.0) == \
+        SMALL_REPLAN_KIND
+    assert StartOffsets.kind(True, catch + [0.02, 0, 0], 1.0, catch, 1.0) == LARGE_REPLAN_KIND
+    assert StartOffsets.kind(True, catch, 1.01, catch, 1.0) == LARGE_REPLAN_KIND  # 10 ms later
+    assert StartOffsets.kind(True) == LARGE_REPLAN_KIND  # nothing to compare with
+
+
+def test_each_kind_has_its_own_offset():
+    off = StartOffsets(floor=0.01, ceiling=1.0, size=5, quantile=100.0, margin=1.5)
+    assert off.value(NEW_CATCH) == 0.01  # the floor before any solve
+    off.add(NEW_CATCH, 0.1)
+    off.add(SMALL_REPLAN_KIND, 0.008)
+    off.add(SMALL_REPLAN_KIND, 0.012)
+    assert off.value(NEW_CATCH) == pytest.approx(0.15)
+    assert off.value(SMALL_REPLAN_KIND) == pytest.approx(0.018)  # the slowest, times 1.5
+    # a large replan before its first solve: a new catch's offset; then its own, never less
+    # than a small replan's
+    assert off.value(LARGE_REPLAN_KIND) == pytest.approx(0.15)
+    off.add(LARGE_REPLAN_KIND, 0.004)
+    assert off.value(LARGE_REPLAN_KIND) == pytest.approx(0.018)
+    off.add(LARGE_REPLAN_KIND, 0.03)
+    assert off.value(LARGE_REPLAN_KIND) == pytest.approx(0.045)

@@ -62,6 +62,7 @@ def decisions():
     recs["solve_s"][tried] = [0.010, 0.020, 0.030, 0.040, 0.050]
     recs["t_frame"] = recs["t"] - 0.5  # t: published, half a second after the frame ...
     recs["t_call"] = recs["t_frame"] + 0.012  # ... but the call came 12 ms after it
+    recs["latency"] = 0.035  # the start offset: the plans solved in 40 and 50 ms are late
     return recs
 
 
@@ -165,6 +166,8 @@ def test_planner_figures(run):
     assert planner["solve_ms_p99"] == pytest.approx(49.6)
     assert planner["plan_rate_hz"] == pytest.approx(4 / 3.5, abs=1e-3)
     assert planner["mocap_to_plan_ms_p50"] == pytest.approx(12.0)  # from the call's time
+    assert planner["late_plans"] == 2  # the failed plan (20 ms) is not counted
+    assert planner["late_plan_fraction"] == pytest.approx(0.5)
 
 
 def test_control_figures(run):

@@ -15,7 +15,11 @@ Instances: ``JUGGLE_BENCH_PLANS`` (default 50) seeded random catches across the 
   warm-start options;
 - new catches as the live planner solves them (the plan library's nearest plan, the cold
   guess as the fallback): the same instance from rest, and from mid-motion (0.15 s into the
-  previous instance's recovery, the catch 0.5-0.8 s later), against a cold solve of it.
+  previous instance's recovery, the catch 0.5-0.8 s later), against a cold solve of it;
+- the planner calls of a lockstep session (``JUGGLE_BENCH_SESSION_THROWS``, default 40
+  throws of the default 3-ball session, seed 0): the replans and new catches the online loop
+  makes on the tracker's real predictions, timed as they happen (``session_*``). These are
+  the replans the live planner runs; the synthetic ones above move the prediction less.
 
 The cost gap compares instances that both solvers converged on.
 """
@@ -36,6 +40,7 @@ from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from juggle.planning.sqp import CONVERGED
 
 PLANS = int(os.environ.get("JUGGLE_BENCH_PLANS", "50"))
+SESSION_THROWS = int(os.environ.get("JUGGLE_BENCH_SESSION_THROWS", "40"))
 REPLANS = 5
 SEED = 7
 
@@ -59,8 +64,17 @@ DESCRIPTION = {
     "new_catch_same_cost": "fraction of new catches within 0.1 % of the cold solve's cost",
     "new_catch_worse_1pct": "fraction of new catches more than 1 % above the cold solve's cost",
     "library_plans": "plans in the library (5 cm lattice over the catch workspace)",
-    "replan_ms_p50": "warm-started replan, median [ms] (target <= 5)",
-    "replan_ms_p95": "warm-started replan, p95 [ms] (target <= 10)",
+    "session_replan_ms_p50": "replans of a lockstep session (tracker predictions), median "
+                             "[ms] (target <= 5)",
+    "session_replan_ms_p95": "replans of a lockstep session, p95 [ms] (target <= 10)",
+    "session_replan_ms_max": "replans of a lockstep session, max [ms]",
+    "session_replan_dense": "fraction of session replans with a condensed (dense) QP",
+    "session_replans": "replans in the session",
+    "session_new_catch_ms_p50": "new catches of a lockstep session, median [ms]",
+    "session_new_catch_ms_p95": "new catches of a lockstep session, p95 [ms] (target <= 50)",
+    "session_new_catches": "new catches in the session",
+    "replan_ms_p50": "synthetic warm-started replan, median [ms]",
+    "replan_ms_p95": "synthetic warm-started replan, p95 [ms]",
     "replan_ms_max": "warm-started replan, max [ms]",
     "replan_iterations_p50": "SQP iterations of a replan, median",
     "replan_iterations_p95": "SQP iterations of a replan, p95",
@@ -90,6 +104,43 @@ DESCRIPTION = {
 
 def _q(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
+
+
+def _session() -> dict[str, float]:
+    """Every planner call of a lockstep session, timed and sorted into replans and new
+    catches."""
+    import time
+
+    from juggle.sim.session import Session, SessionSettings
+
+    cfg = load_config()
+    calls: list[tuple[bool, float, int]] = []
+    plan = Planner.plan
+
+    def timed(self, problem, warm=None, **kw):  # type: ignore[no-untyped-def]
+        t = time.perf_counter()
+        out = plan(self, problem, warm=warm, **kw)
+        calls.append((warm is not None, time.perf_counter() - t, out.stats.qp_dense))
+        return out
+
+    Planner.plan = timed  # type: ignore[method-assign]
+    try:
+        session = Session(cfg, load_robot(), SessionSettings.from_config(
+            cfg, throws=SESSION_THROWS, seed=0))
+        session.run()
+    finally:
+        Planner.plan = plan  # type: ignore[method-assign]
+    rep = [1e3 * t for w, t, _ in calls if w]
+    new = [1e3 * t for w, t, _ in calls if not w]
+    dense = [d > 0 for w, _, d in calls if w]
+    return {
+        "session_replan_ms_p50": _q(rep, 50), "session_replan_ms_p95": _q(rep, 95),
+        "session_replan_ms_max": max(rep, default=float("nan")),
+        "session_replan_dense": float(np.mean(dense)) if dense else float("nan"),
+        "session_replans": float(len(rep)),
+        "session_new_catch_ms_p50": _q(new, 50), "session_new_catch_ms_p95": _q(new, 95),
+        "session_new_catches": float(len(new)),
+    }
 
 
 def run() -> dict[str, float]:
@@ -208,4 +259,5 @@ def run() -> dict[str, float]:
         "sqp_violation_max": max(viol) if viol else float("nan"),
         "qp_admm_converged": qp_admm / qp_solves if qp_solves else float("nan"),
         "qp_exact": qp_exact / qp_solves if qp_solves else float("nan"),
+        **_session(),
     }
