@@ -45,8 +45,13 @@ def weights(h: np.ndarray) -> np.ndarray:
 def points(states: np.ndarray, h: np.ndarray) -> np.ndarray:
     """The control points (N - 1, 12) [rad, rad, rad/s] at the inner knots of ``states``
     (N + 1, 12)."""
-    inner = states[1:-1].reshape(-1, 3, NJ)  # (N - 1, order, joint)
-    return np.einsum("kpo,koj->kpj", weights(h), inner).reshape(-1, N_POINTS * NJ)
+    q, qd, qdd = states[1:-1, :NJ], states[1:-1, NJ:2 * NJ], states[1:-1, 2 * NJ:]
+    out = np.empty((q.shape[0], N_POINTS * NJ))
+    after, before = h[1:, None], h[:-1, None]
+    out[:, :NJ] = q + after * qd / 3.0  # the same as weights(h) applied to the knot states
+    out[:, NJ:2 * NJ] = q - before * qd / 3.0
+    out[:, 2 * NJ:] = qd + after * qdd / 2.0
+    return out
 
 
 def bounds(limits: JointLimits, speed_margin: float) -> tuple[np.ndarray, np.ndarray]:

@@ -143,22 +143,23 @@ class SplineMap:
         q = _band_sum(local, self.n_ctrl)
         self.Q = q  # cost = sum_j c[:, j]^T Q c[:, j]
         self._basis_matrix: np.ndarray | None = None
+        self._jerk_matrix: np.ndarray | None = None
 
     # ------------------------------------------------------------------ evaluation
     def states(self, c: np.ndarray) -> np.ndarray:
         """Knot states (N + 1, 12) of the control points ``c`` (N + 3, 4)."""
-        n = self.n_intervals
-        idx = np.minimum(np.arange(n + 1), n)  # first control point of each knot
-        win = np.stack([c[idx], c[idx + 1], c[idx + 2]], axis=1)  # (N + 1, 3, 4)
-        s = np.einsum("kor,krj->koj", self.state_basis, win)
-        return s.reshape(n + 1, NS)
+        return (self.basis_matrix() @ c).reshape(self.n_intervals + 1, NS)
 
     def jerks(self, c: np.ndarray) -> np.ndarray:
         """Jerks (N, 4) on the intervals."""
-        n = self.n_intervals
-        k = np.arange(n)
-        win = np.stack([c[k], c[k + 1], c[k + 2], c[k + 3]], axis=1)  # (N, 4, 4)
-        return np.einsum("kr,krj->kj", self.jerk_basis, win)
+        if self._jerk_matrix is None:
+            n = self.n_intervals
+            m = np.zeros((n, self.n_ctrl))
+            k = np.arange(n)
+            for r in range(4):
+                m[k, k + r] = self.jerk_basis[:, r]
+            self._jerk_matrix = m
+        return self._jerk_matrix @ c
 
     def cost(self, c: np.ndarray) -> float:
         """The exact cost [rad^2/s^3] of ``int |qdd|^2 + lambda |qddd|^2 dt``."""

@@ -193,6 +193,7 @@ class SQPSolver:
         self.merit_scale[cone] = np.maximum(self.merit_scale[cone], MERIT_CONE_FLOOR)
         self.hull_bounds = hull.bounds(lim, SPEED_MARGIN)
         self.hull_scale = hull.scale(lim)
+        self._box_scale = np.concatenate([self.state_scale, self.hull_scale])  # _violations
         # the kinematic window: the control points the kinematic knots' states depend on
         k0, k1 = int(rows.knots[0]), int(rows.knots[-1])
         self.window = (k0, k1 + DEGREE - 1)
@@ -306,8 +307,13 @@ class SQPSolver:
 
     def cost_hessian(self, sm: SplineMap) -> np.ndarray:
         """d2 cost / dc2 (n, n) over the free control points (control point major)."""
-        qf = sm.Q[np.ix_(sm.free, sm.free)]
-        return 2.0 * np.kron(qf, np.eye(NJ))
+        f0, f1 = int(sm.free[0]), int(sm.free[-1]) + 1  # the free points are contiguous
+        qf = 2.0 * sm.Q[f0:f1, f0:f1]
+        m = qf.shape[0]
+        out = np.zeros((m * NJ, m * NJ))
+        for j in range(NJ):  # = 2 kron(Q_ff, I_4)
+            out[j::NJ, j::NJ] = qf
+        return out
 
     def _violations(self, states: np.ndarray, jerks: np.ndarray, c: np.ndarray,
                     lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
@@ -319,7 +325,7 @@ class SQPSolver:
         pts = hull.points(states, self._h)
         hlo, hhi = self.hull_bounds
         box = np.hstack([box, np.maximum(hlo - pts, 0.0) + np.maximum(pts - hhi, 0.0)])
-        scale = np.concatenate([self.state_scale, self.hull_scale])
+        scale = self._box_scale
         jerk = np.maximum(np.abs(jerks) - self.jerk_max, 0.0)
         nl_s, box_s, jerk_s = nl / self.merit_scale, box / scale, jerk / self.jerk_max
         scaled = float(nl_s.sum()) + float(box_s.sum()) + float(jerk_s.sum())

@@ -15,10 +15,10 @@ def planner(robot):
     return Planner(robot, PlannerSettings.from_config(CFG))
 
 
-def test_warm_up_times_a_new_catch_and_two_replans(planner):
-    times = warm_up(planner, CFG)
+def test_warm_up_times_new_catches_and_two_replans_of_each(planner):
+    times = warm_up(planner, CFG, count=2)
     assert set(times) == {"new catch", "small replan", "large replan"}
-    assert all(len(v) == 1 and 0.0 < v[0] < 60.0 for v in times.values())
+    assert all(len(v) == 2 and all(0.0 < t < 60.0 for t in v) for v in times.values())
 
 
 def test_warm_up_is_deterministic(robot):
@@ -26,7 +26,7 @@ def test_warm_up_is_deterministic(robot):
     (solver warm starts and workspaces depend on the calls before): the same calls give the
     same plans."""
     planner, other = (Planner(robot, PlannerSettings.from_config(CFG)) for _ in range(2))
-    assert warm_up(planner, CFG).keys() == warm_up(other, CFG).keys()
+    assert warm_up(planner, CFG, count=1).keys() == warm_up(other, CFG, count=1).keys()
     from juggle.planning.instances import random_instances
 
     problem = random_instances(CFG, 2, 3)[1]
