@@ -119,7 +119,7 @@ def run(node: Node) -> None:
         st = online.stats
         recent = [t for t in plan_times if now - t < 5.0]
         node.set(calls=calls, cold=st.cold, warm=st.warm, failed=st.failed + st.withdrawn,
-                 skipped=st.skipped_rate + st.skipped_lead,
+                 skipped=st.skipped_rate + st.skipped_lead + st.skipped_small,
                  solve_ms_p50=solves.percentile(50), solve_ms_p99=solves.percentile(99),
                  replan_hz=len(recent) / 5.0, mocap_to_plan_ms_p50=m2p.percentile(50))
         node.beat()

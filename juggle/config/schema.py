@@ -364,6 +364,15 @@ class PlannerConfig:
     min_lead: float = setting(
         0.15, "A catch closer than this in time is not planned [s] (too late to reach).", gt=0
     )
+    replan_min_move: float = setting(
+        0.0, "A replan is skipped while the prediction is within this of the current plan's "
+        "catch point [m] (and within planner.replan_min_delay of its catch time) and that "
+        "plan met its tolerance (converged or real_time). 0: every prediction at "
+        "planner.rate_hz replans, as in the paper.", ge=0, le=0.05,
+    )
+    replan_min_delay: float = setting(
+        0.0, "... and within this of the current plan's catch time [s].", ge=0, le=0.05,
+    )
     max_lead: float = setting(
         1.2, "A catch further ahead than this waits for a better prediction [s].", gt=0
     )

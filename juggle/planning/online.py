@@ -33,6 +33,7 @@ from juggle.config.schema import Config
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem
 from juggle.planning.schedule import PlanSchedule
+from juggle.planning.sqp import CONVERGED, REAL_TIME
 from juggle.planning.trajectory import JointTrajectory
 
 IDLE = "idle"
@@ -65,10 +66,11 @@ class Decision:
     @property
     def code(self) -> str:
         """``planned`` (a new plan), ``failed`` (a solve without a plan), ``skipped`` (not
-        solved: the rate limit, or a catch too late to plan) or ``none`` (nothing to do)."""
+        solved: the rate limit, a catch too late to plan, or a replan the prediction did not
+        call for) or ``none`` (nothing to do)."""
         if self.attempted is not None:
             return "planned" if self.plan is not None else "failed"
-        if "limit" in self.reason or "too late" in self.reason:
+        if "limit" in self.reason or "too late" in self.reason or "plan stands" in self.reason:
             return "skipped"
         return "none"
 
@@ -82,6 +84,7 @@ class OnlineStats:
     failed: int = 0
     skipped_rate: int = 0
     skipped_lead: int = 0
+    skipped_small: int = 0  # replans not made: the prediction moved too little
     withdrawn: int = 0
     solve_times: list[float] = field(default_factory=list)
 
@@ -97,6 +100,7 @@ class OnlinePlanner:
         self.min_lead = p.min_lead
         self.follow_through = p.follow_through
         self.max_lead = p.max_lead
+        self.min_move, self.min_delay = p.replan_min_move, p.replan_min_delay
         self.rest = np.array(cfg.robot.rest_q)
         self.current: Plan | None = None
         self.ball: int | None = None  # the ball the current plan catches
@@ -169,6 +173,18 @@ class OnlinePlanner:
         self.schedule.drop_newest()
         self.stats.withdrawn += 1
 
+    def _stands(self, prediction: Prediction) -> bool:
+        """Whether the current plan already serves ``prediction``: it met its tolerance and
+        the prediction is within ``planner.replan_min_move`` [m] of its catch point and
+        ``planner.replan_min_delay`` [s] of its catch time."""
+        cur = self.current
+        if cur is None or (self.min_move <= 0.0 and self.min_delay <= 0.0):
+            return False
+        if cur.status not in (CONVERGED, REAL_TIME):
+            return False
+        moved = float(np.linalg.norm(np.asarray(prediction.point) - cur.problem.catch))
+        return moved < self.min_move and abs(prediction.t - cur.problem.t_catch) < self.min_delay
+
     def update(self, now: float, prediction: Prediction | None) -> Decision:
         """One call per new prediction (or with None when no ball is selected)."""
         phase = self.phase(now)
@@ -196,6 +212,9 @@ class OnlinePlanner:
         if now - self._last_solve < self.min_period:  # replans and retries of failed plans
             self.stats.skipped_rate += 1
             return Decision(None, phase, "replanning rate limit")
+        if same and self._stands(prediction):
+            self.stats.skipped_small += 1
+            return Decision(None, phase, "the plan stands: the prediction moved too little")
         q, qd, qdd = self.state_at(t0)
         problem = CatchThrowProblem(t0, q, qd, qdd, prediction.t, np.asarray(prediction.point),
                                     incoming=prediction.velocity)

@@ -290,6 +290,7 @@ class Session:
         planner = {
             "cold": st.cold, "warm": st.warm, "failed": st.failed,
             "skipped_rate": st.skipped_rate, "skipped_lead": st.skipped_lead,
+            "skipped_small": st.skipped_small,
             "late": self.late_plans,
             "solve_ms_p50": _num(float(np.percentile(times, 50))) if times.size else None,
             "solve_ms_p95": _num(float(np.percentile(times, 95))) if times.size else None,

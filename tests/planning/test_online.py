@@ -48,6 +48,23 @@ def test_replans_continue_the_current_plan_and_respect_the_rate(planner):
     assert d.plan.problem.catch[0] == pytest.approx(0.51)
 
 
+def test_a_prediction_that_barely_moved_keeps_the_plan_when_asked(planner):
+    cfg = load_config(None, ["planner.replan_min_move=0.002", "planner.replan_min_delay=0.002"])
+    online = OnlinePlanner(planner, cfg)
+    first = online.update(0.0, _catch(0.7)).plan
+    assert first is not None and first.ok
+    later = 1.0 / cfg.planner.rate_hz + 0.001
+    d = online.update(later, _catch(0.7005, 0.001))  # 1 mm and 0.5 ms: the plan stands
+    assert d.plan is None and d.code == "skipped" and online.current is first
+    assert online.stats.skipped_small == 1
+    d = online.update(later, _catch(0.7, 0.003))  # 3 mm: replanned
+    assert d.plan is not None and online.stats.warm == 1
+    # the default (the paper's): every prediction at the rate replans
+    default = OnlinePlanner(planner, CFG)
+    default.update(0.0, _catch(0.7))
+    assert default.update(later, _catch(0.7005, 0.001)).plan is not None
+
+
 def test_no_replanning_during_the_carry(planner):
     online = OnlinePlanner(planner, CFG)
     plan = online.update(0.0, _catch(0.7)).plan
