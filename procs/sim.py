@@ -18,7 +18,9 @@ host's requests come in real time; after a stall of this process the world's tim
 catch up). Before the run a thread serves the driver's setup and presses the operator's
 Shift-activate once the driver has connected. The emulator's heartbeat fault (no position
 requests for ``can.heartbeat_timeout``) idles the arm: that is the robot's watchdog then,
-reported as ``idle_watchdog``.
+reported as ``idle_watchdog`` (as is any other fault of its safety module: after a kill -9 of
+the control process a velocity fault of the arm moving under its last torques came first in
+one run of the suite).
 """
 
 from __future__ import annotations
@@ -162,8 +164,11 @@ def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu
             if emu is not None:
                 _serve(emu)  # the frames that came, then the safety module's checks
                 emu.advance(dt)
-                if not idle_since and "heartbeat" in emu.safety.faults_seen:
-                    idle_since = world.time  # no position requests: the arm idles
+                if not idle_since and emu.safety.faults_seen:
+                    # the safety module idled the arm: the heartbeat fault (no position
+                    # requests), or a velocity or torque fault that came first (an arm left
+                    # moving under its last torques when the host died)
+                    idle_since = world.time
             q, qd = world.joint_state()
             j = joints.staging
             j["t_state"], j["q"], j["qd"] = world.time, q, qd

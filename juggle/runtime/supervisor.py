@@ -348,7 +348,8 @@ class Supervisor:
             return
         while time.monotonic() < deadline and sim.exitcode is None:
             if self.stat("sim", "idle_watchdog") > 0:
-                how = ("no position requests: the WAM emulator's heartbeat fault idled the arm"
+                how = ("no position requests: the WAM emulator's safety module idled the arm "
+                       "(its heartbeat fault, or a velocity or torque fault before it)"
                        if self.rt.robot == "can" else
                        "no commands: the simulated WAM idled the arm")
                 self._note("robot_watchdog", "sim", how)
