@@ -116,9 +116,10 @@ class RuntimeConfig:
         gt=0, le=100,
     )
     plan_latency_margin: float = setting(
-        1.5, "... times this margin (a SIL run: 2.1 % of the plans late with 1.2, 1.0 % with "
-        "1.5; the slowest new catches of the window then start about 0.2 s after their "
-        "prediction).", ge=1.0, le=5.0,
+        1.75, "... times this margin (the live benchmark, 5 x 60 s per config: 1.0 % of the "
+        "plans late with 1.5, 0.6-0.7 % with 1.75, the same throws returned; one SIL run: "
+        "2.1 % with 1.2). The slowest new catches of the window then start about 0.2 s after "
+        "their prediction.", ge=1.0, le=5.0,
     )
     plan_latency_window: int = setting(
         20, "... over this many recent successful solves (of each kind).", ge=1, le=1000,

@@ -9,9 +9,10 @@ live runs decided). Figures are prefixed by the configuration's name (``sim_``, 
 rates pooled over the runs (returned / decided throws, late / solved plans), latencies as the
 median over the runs, their worst run where the name says so.
 
-Environment: ``JUGGLE_BENCH_LIVE_SECONDS`` (default 60), ``JUGGLE_BENCH_LIVE_RUNS`` (default 5),
-``JUGGLE_BENCH_LIVE_CONFIG`` (comma-separated configuration files). The run's end line of every
-session goes to stderr (stdout is for --json).
+Environment: ``JUGGLE_BENCH_LIVE_SECONDS`` (default 60), ``JUGGLE_BENCH_LIVE_RUNS`` (default
+5), ``JUGGLE_BENCH_LIVE_CONFIG`` (comma-separated configuration files), ``JUGGLE_BENCH_LIVE_SET``
+(space-separated ``a.b=value`` overrides for every live and lockstep session). The end line of
+every session goes to stderr (stdout is for --json).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import Any
 SECONDS = float(os.environ.get("JUGGLE_BENCH_LIVE_SECONDS", "60"))
 RUNS = int(os.environ.get("JUGGLE_BENCH_LIVE_RUNS", "5"))
 REPO = Path(__file__).resolve().parents[2]
+SETS = [a for s in os.environ.get("JUGGLE_BENCH_LIVE_SET", "").split() for a in ("--set", s)]
 CONFIGS = [c.strip() for c in os.environ.get(
     "JUGGLE_BENCH_LIVE_CONFIG", "config/sim.yaml,config/sil.yaml").split(",") if c.strip()]
 
@@ -68,7 +70,7 @@ def _live(config: str) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.run(
             [sys.executable, "-m", "juggle.cli.main", "run", str(REPO / config),
-             "--headless", "--duration", str(SECONDS), "--set", f"logging.dir={tmp}"],
+             "--headless", "--duration", str(SECONDS), "--set", f"logging.dir={tmp}", *SETS],
             capture_output=True, text=True, cwd=REPO, timeout=SECONDS + 600)
         ends = [ln for ln in (proc.stdout + proc.stderr).splitlines()
                 if ln.startswith(("juggle run: stopped", "juggle run: fault", "juggle: error"))]
@@ -86,7 +88,7 @@ def _lockstep(config: str, throws: int) -> float:
     """Returned fraction of the lockstep session on ``config`` with ``throws`` throws."""
     proc = subprocess.run(
         [sys.executable, "-m", "juggle.cli.main", "sim", str(REPO / config), "--throws",
-         str(throws), "--json", "--no-log"],
+         str(throws), "--json", "--no-log", *SETS],
         capture_output=True, text=True, cwd=REPO, timeout=3600, check=True)
     s = json.loads(proc.stdout)
     print(f"{config}: lockstep {throws} throws, {s['robot_success_rate']:.3f} returned, "
