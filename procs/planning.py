@@ -11,7 +11,6 @@ raises inside the loop from ``runtime.inject_at`` on.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 
@@ -19,13 +18,13 @@ import numpy as np
 
 from juggle.model.robot import load_robot
 from juggle.planning.library import attach_library
-from juggle.planning.online import VACANT, OnlinePlanner
+from juggle.planning.online import OnlinePlanner
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
 from juggle.planning.warmup import warm_up
 from juggle.runtime.codec import encode_plan, prediction_of
 from juggle.runtime.node import Node
-from juggle.runtime.policies import StartOffsets, Window
+from juggle.runtime.policies import NEW_CATCH, StartOffsets, Window
 from juggle.runtime.records import DECISIONS, text
 
 IDLE_SLEEP = 0.0005  # [s] between polls of the balls slot when nothing is new
@@ -69,14 +68,12 @@ def run(node: Node) -> None:
         if rt.inject == "planner_error" and now >= rt.inject_at:
             raise InjectedFaultError(f"injected planner fault at t = {now:.2f} s")
         prediction = prediction_of(rec)
-        replan = (prediction is not None and prediction.ball == online.ball
-                  and online.phase(now) == VACANT)  # OnlinePlanner's own test for a replan
-        current = online.current.problem if online.current is not None else None
-        kind = StartOffsets.kind(
-            replan, None if prediction is None else np.asarray(prediction.point),
-            math.nan if prediction is None else prediction.t,
-            None if current is None else np.asarray(current.catch),
-            math.nan if current is None else current.t_catch)
+        kind = NEW_CATCH
+        if online.is_replan(now, prediction) and online.current is not None:
+            assert prediction is not None
+            cur = online.current.problem
+            kind = StartOffsets.kind(True, np.asarray(prediction.point), prediction.t,
+                                     cur.catch, cur.t_catch)
         online.latency = offsets.value(kind)
         decision = online.update(now, prediction)
         calls += 1

@@ -185,6 +185,12 @@ class OnlinePlanner:
         moved = float(np.linalg.norm(np.asarray(prediction.point) - cur.problem.catch))
         return moved < self.min_move and abs(prediction.t - cur.problem.t_catch) < self.min_delay
 
+    def is_replan(self, now: float, prediction: Prediction | None) -> bool:
+        """Whether :meth:`update` at ``now`` would replan the current plan for ``prediction``
+        (warm-started) rather than plan a new catch: the same ball, in the vacant phase."""
+        return (prediction is not None and prediction.ball == self.ball
+                and self.phase(now) == VACANT)
+
     def update(self, now: float, prediction: Prediction | None) -> Decision:
         """One call per new prediction (or with None when no ball is selected)."""
         phase = self.phase(now)
@@ -192,7 +198,7 @@ class OnlinePlanner:
             return Decision(None, phase, "no ball to catch")
         if phase == CARRY:
             return Decision(None, phase, "carrying: the release happens as planned")
-        same = phase == VACANT and prediction.ball == self.ball
+        same = self.is_replan(now, prediction)
         traj = self.trajectory
         if phase == VACANT and not same and traj is not None and \
                 traj.t_catch - now < self.min_lead:

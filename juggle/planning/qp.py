@@ -497,19 +497,13 @@ class SplineQP:
             if best[0] <= KKT_TOLERANCE:
                 break
             if rho == _RHO and admm == 1:
-                # the first rounds did not get there: the QP on the warm start's active set,
-                # then on the best point's, solved directly (juggle.planning.kkt); OSQP's
-                # other rounds only if neither is the solution
+                # the first rounds did not get there: the direct solves, and OSQP's other
+                # rounds only if neither is the solution
                 t0 = time.perf_counter()
-                for guess, how in ((y0, "warm"), (best[2], "rounds'")):
-                    found = solve_on_active_set(self._p_full, q, self._a_mat, lq, uq, guess)
-                    if found is not None and found[0] < best[0]:
-                        best = found
-                    if best[0] <= KKT_TOLERANCE:
-                        status = f"exact on the {how} active set"
-                        break
+                best, how = self._on_active_sets(q, lq, uq, best, y0)
                 run_time += time.perf_counter() - t0
-                if best[0] <= KKT_TOLERANCE:
+                if how is not None:
+                    status = f"exact on the {how} active set"
                     break
         assert best is not None
         if best[0] > KKT_TOLERANCE:
@@ -523,6 +517,21 @@ class SplineQP:
         return QPResult(True, exact, status, x * self.d, lam_rows[self.r_nl:],
                         float(np.abs(lam_rows[:self.r_nl]).max(initial=0.0)),
                         np.zeros(self.m_nl), iters, rounds, run_time, float(err))
+
+    def _on_active_sets(self, q: np.ndarray, lq: np.ndarray, uq: np.ndarray,
+                        best: tuple[float, np.ndarray, np.ndarray], y0: np.ndarray
+                        ) -> tuple[tuple[float, np.ndarray, np.ndarray], str | None]:
+        """The QP solved directly (:func:`~juggle.planning.kkt.solve_on_active_set`) on the
+        active set of the warm start ``y0``, then on that of the rounds' ``best`` point
+        (error, x, y): the better point and whose active set solved it ("warm", "rounds'"),
+        or None if neither did."""
+        for guess, how in ((y0, "warm"), (best[2], "rounds'")):
+            found = solve_on_active_set(self._p_full, q, self._a_mat, lq, uq, guess)
+            if found is not None and found[0] < best[0]:
+                best = found
+            if best[0] <= KKT_TOLERANCE:
+                return best, how
+        return best, None
 
     def _admm_iterations(self, k: int) -> None:
         """Let OSQP run ``k`` ADMM iterations before its polish (the termination test, with
