@@ -127,6 +127,12 @@ class TaskRows:
         self._cos_f = np.append(np.cos(theta), 0.0)
         self._sin_f = np.append(np.sin(theta), 0.0)
         self._kap_f = np.append(np.full(theta.size, settings.cone_slope), 1.0)
+        # a_f = kap_f e_h - cos_f e_x - sin_f e_y: the faces from the axes (e_h, e_x, e_y),
+        # which are contiguous in the knot values
+        self._face_coef = np.stack([self._kap_f, -self._cos_f, -self._sin_f], axis=1)  # (F, 3)
+        assert EX.start == EZ.stop and EY.start == EX.stop
+        self._axes = slice(EZ.start, EY.stop)
+        self._incoming: tuple[CatchThrowProblem | None, np.ndarray] = (None, np.zeros(3))
         self._sep = np.zeros(nf)
         self._sep[-1] = 0.5 * settings.release_separation
         r, rows = 0, []
@@ -217,7 +223,7 @@ class TaskRows:
         i_to, ic = self.i_release, self.i_cone
         c = np.empty(self.n_rows)
         c[rows.catch] = np.concatenate([v[0, X] - problem.catch, v[0, XD], v[0, XDD]])
-        c[rows.align] = float(v[0, EZ] @ incoming_direction(problem))
+        c[rows.align] = float(v[0, EZ] @ self._incoming_of(problem))
         n_carry = self.shape.n_carry
         c[rows.carry] = ((v[:n_carry, XDD] - GRAVITY) * v[:n_carry, EZ]).sum(axis=1)
         big_t = st.flight_time
@@ -227,23 +233,23 @@ class TaskRows:
         tt = taus[:, None]
         ball = v[i_to, X] + v[i_to, XD] * tt + 0.5 * GRAVITY * tt * tt  # (n_cone, 3)
         d = ball - v[ic, X]
-        faces = self._faces(v[ic, EZ], np.stack([v[ic, EX], v[ic, EY]], axis=1))
-        c[rows.cone] = (np.einsum("cfi,ci->cf", faces, d) - tt**2 * self._sep).ravel()
+        faces = self._face_coef @ v[ic, self._axes].reshape(-1, 3, 3)  # (n_cone, F, 3)
+        c[rows.cone] = ((faces @ d[:, :, None])[:, :, 0] - tt**2 * self._sep).ravel()
         c[rows.torque] = v[:, TAU].ravel()
         return c, d, faces
 
-    def _faces(self, ez: np.ndarray, lateral: np.ndarray) -> np.ndarray:
-        """Face vectors a_f (..., F, 3) from the axes e_h (..., 3) and e_x, e_y (..., 2, 3)."""
-        return (self._kap_f[:, None] * ez[..., None, :]
-                - self._cos_f[:, None] * lateral[..., None, 0, :]
-                - self._sin_f[:, None] * lateral[..., None, 1, :])
-
     def _face_jacobians(self, jv: np.ndarray) -> np.ndarray:
         """d a_f / ds (n_cone, F, 3, 12) at the window knots."""
-        jc = jv[self.i_cone]
-        return (self._kap_f[None, :, None, None] * jc[:, None, EZ]
-                - self._cos_f[None, :, None, None] * jc[:, None, EX]
-                - self._sin_f[None, :, None, None] * jc[:, None, EY])
+        jc = jv[self.i_cone, self._axes].reshape(len(self.i_cone), 3, 3 * NS)
+        return (self._face_coef @ jc).reshape(len(self.i_cone), -1, 3, NS)
+
+    def _incoming_of(self, problem: CatchThrowProblem) -> np.ndarray:
+        """:func:`incoming_direction` of ``problem`` (kept for the last problem)."""
+        last, u = self._incoming
+        if last is not problem:
+            u = incoming_direction(problem)
+            self._incoming = (problem, u)
+        return u
 
     def _jacobian(self, v: np.ndarray, jv: np.ndarray, d: np.ndarray, faces: np.ndarray,
                   taus: np.ndarray, problem: CatchThrowProblem) -> np.ndarray:
@@ -252,7 +258,7 @@ class TaskRows:
         jac = np.zeros((self.n_rows, k, NS))
         r = rows.catch.start
         jac[r:r + 9, 0] = np.concatenate([jv[0, X], jv[0, XD], jv[0, XDD]])
-        jac[rows.align.start, 0] = incoming_direction(problem) @ jv[0, EZ]
+        jac[rows.align.start, 0] = self._incoming_of(problem) @ jv[0, EZ]
         n_carry = self.shape.n_carry
         idx = np.arange(n_carry)
         rel = v[:n_carry, XDD] - GRAVITY
@@ -290,7 +296,7 @@ class TaskRows:
         w = np.zeros((k, N_KIN))
         lc = lam[rows.catch]
         w[0, X], w[0, XD], w[0, XDD] = lc[0:3], lc[3:6], lc[6:9]
-        w[0, EZ] += lam[rows.align.start] * incoming_direction(problem)
+        w[0, EZ] += lam[rows.align.start] * self._incoming_of(problem)
         n_carry = self.shape.n_carry
         mu = lam[rows.carry]
         w[:n_carry, XDD] += mu[:, None] * v[:n_carry, EZ]
@@ -315,7 +321,9 @@ class TaskRows:
         cross = mu[:, None, None] * np.einsum("nis,nit->nst", jx, je)
         blocks[:n_carry] += cross + cross.transpose(0, 2, 1)
         # cone: sum_f nu_f (D^T da_f + da_f^T D), D = d d / d(s_TO, s_i), da_f on s_i only
-        da = np.einsum("cf,cfis->cis", nu, self._face_jacobians(jv))  # (n_cone, 3, 12)
+        nc = len(self.i_cone)
+        jc = jv[self.i_cone, self._axes].reshape(nc, 3, 3 * NS)
+        da = ((nu @ self._face_coef)[:, None, :] @ jc).reshape(nc, 3, NS)  # sum_f nu_f da_f
         d_to = jv[i_to, X][None] + taus[:, None, None] * jv[i_to, XD][None]  # (nc, 3, 12)
         to_i = np.einsum("cis,cit->cst", d_to, da)  # (nc, 12, 12): block (TO, i)
         i_i = np.einsum("cis,cit->cst", jv[ic, X], da)

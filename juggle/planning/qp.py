@@ -230,6 +230,7 @@ class SplineQP:
         self._lin_equil = np.ones(self.r_nl)
         self._solver: osqp.OSQP | None = None
         self.d = np.ones(nv)
+        self._p_scale = np.ones(self._p_r.size)
         self._h = np.ones(n)
         self._lam_rows: np.ndarray | None = None  # physical multipliers of the last solve
         self._last_px: np.ndarray | None = None
@@ -273,6 +274,7 @@ class SplineQP:
             self._lin_layout()
         lay = self._lay
         self.d = d = 1.0 / np.sqrt(hess_diag)
+        self._p_scale = d[self._p_r] * d[self._p_c]  # OSQP's P entries' scaling
         self._h = sm.grid.h
         rl, cl = lay["rl"], lay["cl"]
         out = np.empty(rl.size)
@@ -389,14 +391,13 @@ class SplineQP:
         np.clip(uq, -_INF, _INF, out=uq)
         row_scale = np.concatenate([lrs, scale_nl])
         q = data.grad * d
-        p_full = data.hess * d[:, None] * d[None, :]
-        px = p_full[self._p_r, self._p_c]
+        px = data.hess.ravel()[self._p_flat] * self._p_scale
         if not (np.all(np.isfinite(px)) and np.all(np.isfinite(ax)) and np.all(np.isfinite(q))
                 and not np.any(np.isnan(lq)) and not np.any(np.isnan(uq))):
             return self._failed("non-finite QP data")
         if not convex:
             try:
-                np.linalg.cholesky(p_full)
+                np.linalg.cholesky(data.hess * d[:, None] * d[None, :])
             except np.linalg.LinAlgError:
                 return self._failed("Hessian not positive definite")
         self.last_scaled = (lq, uq, row_scale)

@@ -208,6 +208,10 @@ class SQPSolver:
         self.n_free = n - DEGREE
         win = free_columns(n, self.window[0], self.window[1] - self.window[0] + 1)
         self._win = win
+        # the window's free columns are contiguous: a slice views them (fancy indexing copies)
+        self._win_sl = slice(int(win[0]), int(win[-1]) + 1)
+        assert np.array_equal(np.arange(NJ * self.n_free)[self._win_sl], win)
+        self._dw2 = np.ones((win.size, win.size))  # d_w d_w' of the grid's scaling (solve)
         # the window's columns in its own numbering: control point w0 + c, joint j -> 4 c + j;
         # each kinematic knot's three control points start at 4 (k - w0); -1 marks a point
         # of the window that the start or end state fixes (short grids)
@@ -273,7 +277,7 @@ class SQPSolver:
         Hessian blocks: ``tkw`` (:meth:`_window_map`) maps the Jacobian; the Hessian is a sum
         of small block products ``T' D T`` (knot blocks ``t`` (K, 12, 12)), scattered."""
         jc = np.zeros((jac.shape[0], NJ * self.n_free))
-        jc[:, self._win] = jac @ tkw
+        jc[:, self._win_sl] = jac @ tkw
         if blocks is None:
             return jc, None
         tt = t.transpose(0, 2, 1)
@@ -342,9 +346,12 @@ class SQPSolver:
         off the window block of the scaled cost Hessian ``hc`` (n, n) (there only the cost
         curves: the Schur complement onto the window is that block minus this)."""
         d = self.qp.d
-        win, out = self._win, self._out
-        hs_oo = hc[np.ix_(out, out)] * d[out, None] * d[None, out]
-        hs_ow = hc[np.ix_(out, win)] * d[out, None] * d[None, win]
+        win, out = self._win_sl, self._out
+        dw = d[win]
+        self._dw2 = dw[:, None] * dw[None, :]
+        h_o = hc.take(out, axis=0)
+        hs_oo = h_o.take(out, axis=1) * d[out, None] * d[None, out]
+        hs_ow = h_o[:, win] * d[out, None] * dw[None, :]
         x = np.linalg.solve(np.linalg.cholesky(hs_oo), hs_ow)
         self._win_sub = x.T @ x
 
@@ -354,13 +361,14 @@ class SQPSolver:
         cost Hessian, positive definite); ``damped``: ``r`` carries damping outside the window
         too, so the per-grid elimination does not apply."""
         d = self.qp.d
-        win = self._win
+        win = self._win_sl
         dw = d[win]
-        rs_ww = r[np.ix_(win, win)] * dw[:, None] * dw[None, :]
+        rs_ww = r[win, win] * self._dw2
         if damped:
             out = self._out
-            rs_oo = r[np.ix_(out, out)] * d[out, None] * d[None, out]
-            rs_ow = r[np.ix_(out, win)] * d[out, None] * dw[None, :]
+            r_o = r.take(out, axis=0)
+            rs_oo = r_o.take(out, axis=1) * d[out, None] * d[None, out]
+            rs_ow = r_o[:, win] * d[out, None] * dw[None, :]
             x = np.linalg.solve(np.linalg.cholesky(0.5 * (rs_oo + rs_oo.T)), rs_ow)
             sub = x.T @ x
         else:
@@ -383,7 +391,7 @@ class SQPSolver:
         reduced Hessian is untouched. Otherwise S's own eigenvalues below a floor are
         replaced (:meth:`_modify_window`). Returns (Hessian, eigenvalues replaced)."""
         d = self.qp.d
-        win = self._win
+        win = self._win_sl
         dw = d[win]
         schur = self._window_schur(r, damped)
         self._how = "pd"
@@ -392,7 +400,7 @@ class SQPSolver:
         w = lo == hi
         if lam is not None:
             w = w | (np.abs(lam * self.merit_scale) > 1e-9)
-        a = jac[np.ix_(w, win)] * dw[None, :]
+        a = jac[w, win] * dw[None, :]
         norm = np.linalg.norm(a, axis=1)
         a = a[norm > 0] / norm[norm > 0, None]
         if a.shape[0] > 0:
@@ -422,7 +430,7 @@ class SQPSolver:
     def _with_window(self, r: np.ndarray, change: np.ndarray, dw: np.ndarray) -> np.ndarray:
         """``r`` with the scaled change (w, w) added to its window block."""
         fixed = r.copy()
-        fixed[np.ix_(self._win, self._win)] += change / dw[:, None] / dw[None, :]
+        fixed[self._win_sl, self._win_sl] += change / self._dw2
         return fixed
 
     @staticmethod
@@ -511,7 +519,7 @@ class SQPSolver:
             self.qp.set_warm(qp_warm)
         tblocks = self._knot_blocks(sm)
         tkw = self._window_map(tblocks)
-        win_valid = self._win  # the window's free columns, in _to_window's order
+        win_valid = self._win_sl  # the window's free columns, in _to_window's order
         shape = st.shape
         taus = grid.knots[list(shape.cone_knots)] - grid.knots[shape.k_release]
         lo, hi = rows.bounds(problem)
@@ -539,7 +547,7 @@ class SQPSolver:
             r = hc
             if hw is not None:
                 r = hc.copy()
-                r[np.ix_(win_valid, win_valid)] += hw
+                r[win_valid, win_valid] += hw
             if damping > 0.0:
                 d2 = self.qp.d**-2
                 r = r + damping * float(np.mean(np.diag(r) / d2)) * np.diag(d2)
@@ -559,7 +567,7 @@ class SQPSolver:
                                            f"{step.qp_status}) with the violation still "
                                            f"{v_max:.3g}: likely infeasible")
                 break
-            mu, dc = step.mu, step.dc
+            mu = step.mu
             first_order = float(grad @ res.step)  # the cost change the step buys, to first order
             step_size = float(np.abs(res.step).max(initial=0.0))  # [rad]
             if _DEBUG:
@@ -579,14 +587,11 @@ class SQPSolver:
                 damping = min(max(10.0 * damping, 1e-4), 1e2)
             elif alpha == self._a0:
                 damping = damping * 0.5 if damping > 1e-6 else 0.0
-            c = c.copy()
-            c[free] += alpha * dc
             lam = res.lam if lam is None else lam + alpha * (res.lam - lam)
-            states = sm.states(c)
-            jerks = sm.jerks(c)
-            assert step.trial is not None  # the rows at the accepted point
-            f, _, c_new = step.trial
-            v_sum, v_max = self._violations(states, jerks, c_new, lo, hi)
+            assert step.trial is not None  # everything at the accepted point
+            t = step.trial
+            c, states, jerks, f, v_sum, v_max = t.c, t.states, t.jerks, t.cost, t.v_sum, t.v_max
+            self._scaled_max = t.scaled_max
             if (v_max <= st.tolerance and alpha == 1.0 and step_size <= STEP_TOLERANCE
                     and abs(first_order) <= st.optimality_tolerance * max(1.0, f)):
                 status = CONVERGED
@@ -693,8 +698,8 @@ class SQPSolver:
         assert self._sm is not None
         sm = self._sm
 
-        def ok(t: tuple[float, float, np.ndarray], a: float) -> bool:
-            return self._filter_accepts(f, v_sum, t[0], t[1], a, gd)
+        def ok(t: _Trial, a: float) -> bool:
+            return self._filter_accepts(f, v_sum, t.cost, t.v_sum, a, gd)
 
         # a new plan's steps are held to the trust region max_step (the first ones from the
         # cold guess would move the control points by ~1 rad)
@@ -716,7 +721,7 @@ class SQPSolver:
             return _StepResult(res, True, 1.0, mu, dc, trial, res.status)
         # second-order correction: the rows' values at the trial point, less the linear part
         # of the step, with the same Jacobian and Hessian, solved the same way
-        soc_c = trial[2] - data.jac @ res.step
+        soc_c = trial.vals - data.jac @ res.step
         soc_data = QPData(route.data.hess, data.grad, data.jac, soc_c, *_after_c(data))
         if route.dense:
             soc = self._dense_solve(route, soc_data, mu, eps, ADMM_CAP, counts)
@@ -756,16 +761,32 @@ class SQPSolver:
         return False
 
     def _trial(self, sm: SplineMap, c: np.ndarray, dc: np.ndarray, taus: np.ndarray,
-               problem: CatchThrowProblem, lo: np.ndarray,
-               hi: np.ndarray) -> tuple[float, float, np.ndarray]:
-        """(cost, scaled violation, row values) at the control points ``c`` moved by ``dc``
-        (free ones)."""
+               problem: CatchThrowProblem, lo: np.ndarray, hi: np.ndarray) -> _Trial:
+        """The trial point: the control points ``c`` moved by ``dc`` (free ones), with its
+        states, jerks, cost, row values and violations."""
         ct = c.copy()
         ct[sm.free] += dc
         states = sm.states(ct)
+        jerks = sm.jerks(ct)
         vals = self.rows.evaluate(states[self.rows.knots], taus, problem, order=0).c
-        v_sum, _ = self._violations(states, sm.jerks(ct), vals, lo, hi)
-        return sm.cost(ct), v_sum, vals
+        v_sum, v_max = self._violations(states, jerks, vals, lo, hi)
+        return _Trial(ct, states, jerks, sm.cost(ct), v_sum, v_max, vals, self._scaled_max)
+
+
+@dataclass(frozen=True)
+class _Trial:
+    """A line search's trial point (internal): control points (N + 3, 4), knot states
+    (N + 1, 12), jerks (N, 4), cost, the sum of scaled violations, the largest physical one,
+    the row values (m,) and the largest scaled task-row violation (the real-time test)."""
+
+    c: np.ndarray
+    states: np.ndarray
+    jerks: np.ndarray
+    cost: float
+    v_sum: float
+    v_max: float
+    vals: np.ndarray
+    scaled_max: float
 
 
 @dataclass
@@ -777,7 +798,7 @@ class _StepResult:
     alpha: float
     mu: float
     dc: np.ndarray
-    trial: tuple[float, float, np.ndarray] | None
+    trial: _Trial | None
     qp_status: str
 
 
