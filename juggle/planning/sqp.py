@@ -11,7 +11,7 @@ keeps the start state, the end state and the continuity rows. Each iteration:
 
    - the **spline QP** (:mod:`qp`: sparse, a fraction of a millisecond a solve), whenever an
      active set to start from exists (the previous iteration's or the previous plan's), with
-     the Lagrangian Hessian made positive definite where needed (:meth:`SQPSolver._convexify`);
+     the Lagrangian Hessian made positive definite where needed (:mod:`convexify`);
    - otherwise, or when its rounds do not reach the solution, the **condensed QP** in the
      jerks (:mod:`qp_dense`: dense, several milliseconds), whose ADMM finds an active set, with
      the Hessian's negative eigenvalues replaced by a little curvature
@@ -21,11 +21,11 @@ keeps the start state, the end state and the continuity rows. Each iteration:
 
    the constraint curvature matters: with the cost Hessian alone (Gauss-Newton) full steps
    diverge from the optimum, because the catch, release and cone rows carry large multipliers;
-3. globalises with Wachter and Biegler's filter line search (IPOPT's): a trial point is
-   accepted if it sufficiently reduces the cost or the scaled violation ``sum(violation /
-   scale)`` and is not dominated by an earlier iterate in the filter (near feasibility, an
-   Armijo decrease of the cost); one second-order correction when the full step is rejected
-   (against the Maratos effect), then backtracking.
+3. globalises with Wachter and Biegler's filter line search (IPOPT's, :mod:`filter`): a
+   trial point is accepted if it sufficiently reduces the cost or the scaled violation
+   ``sum(violation / scale)`` and is not dominated by an earlier iterate in the filter (near
+   feasibility, an Armijo decrease of the cost); one second-order correction when the full
+   step is rejected (against the Maratos effect), then backtracking.
 
 It stops ``converged`` when the largest constraint violation is at most ``tolerance`` (physical
 units of each row: m, m/s, m/s^2, N m, rad) and the QP predicts a cost change below
@@ -47,6 +47,8 @@ import numpy as np
 from juggle.planning import hull
 from juggle.planning.condensing import JerkMap
 from juggle.planning.constraints import KnotHessian, TaskRows, TaskValues
+from juggle.planning.convexify import WindowConvexifier, convexify_dense
+from juggle.planning.filter import Filter
 from juggle.planning.grid import TimeGrid
 from juggle.planning.problem import Q_MARGIN, SPEED_MARGIN, CatchThrowProblem, PlannerSettings
 from juggle.planning.qp import QPData, QPResult, SplineQP, free_columns
@@ -60,15 +62,12 @@ ITERATION_CAP = "iteration_cap"
 FAILED = "failed"
 
 _MU0 = 10.0
-_ARMIJO = 1e-4
 _MAX_BACKTRACK = 8
 _DEBUG = bool(__import__("os").environ.get("JUGGLE_SQP_DEBUG"))
 STEP_TOLERANCE = 1e-3  # [rad]: the last full step moves no control point by more
 MERIT_CONE_FLOOR = 1e-5  # [m]: the cone rows weigh no tighter than this in the violation measure
-NEGATIVE_CURVATURE_SCALE = 0.01  # what is left of a negative eigenvalue's size (dense QP)
 ADMM_CAP = 100  # ADMM iterations of a condensed QP (polishing usually finishes the job)
 ADMM_RETRY_CAP = 2000  # ... and when the line search rejected the capped step
-_GAMMA_TH, _GAMMA_F, _S_F, _S_TH, _DELTA = 1e-5, 1e-5, 2.3, 1.1, 1.0  # IPOPT's defaults
 
 
 @dataclass(frozen=True)
@@ -208,10 +207,9 @@ class SQPSolver:
         self.n_free = n - DEGREE
         win = free_columns(n, self.window[0], self.window[1] - self.window[0] + 1)
         self._win = win
-        # the window's free columns are contiguous: a slice views them (fancy indexing copies)
-        self._win_sl = slice(int(win[0]), int(win[-1]) + 1)
-        assert np.array_equal(np.arange(NJ * self.n_free)[self._win_sl], win)
-        self._dw2 = np.ones((win.size, win.size))  # d_w d_w' of the grid's scaling (solve)
+        self.cvx = WindowConvexifier(NJ * self.n_free, win)  # the window's Hessian fixes
+        self._win_sl = self.cvx.win  # the window's free columns are contiguous
+        self.filter = Filter()
         # the window's columns in its own numbering: control point w0 + c, joint j -> 4 c + j;
         # each kinematic knot's three control points start at 4 (k - w0); -1 marks a point
         # of the window that the start or end state fixes (short grids)
@@ -223,7 +221,6 @@ class SQPSolver:
         self._knot_offsets = [NJ * (int(k) - w0) for k in rows.knots]
         self._scatter_key: tuple | None = None
         self._scatter = np.zeros(0, dtype=int)
-        self._out = np.setdiff1d(np.arange(NJ * self.n_free), win)
         self._h = np.ones(n)
         self._sm: SplineMap | None = None
         self._jerk: _JerkSpace | None = None
@@ -232,8 +229,6 @@ class SQPSolver:
         self._dense_inexact = False
         self._a0 = 1.0  # the step the line search starts from (below 1: the trust region)
         self._scaled_max = np.inf
-        self._how = ""
-        self._win_sub = np.zeros((win.size, win.size))
 
     def reset(self) -> None:
         """Forget every QP warm start and workspace (after a numerical failure)."""
@@ -341,127 +336,6 @@ class SQPSolver:
         phys = max(float(nl.max(initial=0.0)), limits)
         return scaled, phys
 
-    def _prepare_window(self, hc: np.ndarray) -> None:
-        """Per grid: what eliminating the control points outside the kinematic window takes
-        off the window block of the scaled cost Hessian ``hc`` (n, n) (there only the cost
-        curves: the Schur complement onto the window is that block minus this)."""
-        d = self.qp.d
-        win, out = self._win_sl, self._out
-        dw = d[win]
-        self._dw2 = dw[:, None] * dw[None, :]
-        h_o = hc.take(out, axis=0)
-        hs_oo = h_o.take(out, axis=1) * d[out, None] * d[None, out]
-        hs_ow = h_o[:, win] * d[out, None] * dw[None, :]
-        x = np.linalg.solve(np.linalg.cholesky(hs_oo), hs_ow)
-        self._win_sub = x.T @ x
-
-    def _window_schur(self, r: np.ndarray, damped: bool) -> np.ndarray:
-        """The Schur complement (w, w) of the scaled Hessian ``r`` onto the window's control
-        points: ``r`` is positive definite exactly when it is (outside the window ``r`` is the
-        cost Hessian, positive definite); ``damped``: ``r`` carries damping outside the window
-        too, so the per-grid elimination does not apply."""
-        d = self.qp.d
-        win = self._win_sl
-        dw = d[win]
-        rs_ww = r[win, win] * self._dw2
-        if damped:
-            out = self._out
-            r_o = r.take(out, axis=0)
-            rs_oo = r_o.take(out, axis=1) * d[out, None] * d[None, out]
-            rs_ow = r_o[:, win] * d[out, None] * dw[None, :]
-            x = np.linalg.solve(np.linalg.cholesky(0.5 * (rs_oo + rs_oo.T)), rs_ow)
-            sub = x.T @ x
-        else:
-            sub = self._win_sub
-        schur = rs_ww - sub
-        return 0.5 * (schur + schur.T)
-
-    def _convexify(self, r: np.ndarray, jac: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                   lam: np.ndarray | None, damped: bool = False) -> tuple[np.ndarray, int]:
-        """A positive definite Hessian for the spline QP: ``r`` (n, n) itself if it is, else
-        ``r`` with its window block modified. Everything happens on S, the Schur complement
-        of the scaled ``r`` onto the kinematic window (w = 60 control point coordinates:
-        only there do the rows curve, and ``r`` is positive definite exactly when S is):
-        with the working set W (the nonlinear rows with a multiplier, and the equality rows;
-        their gradients live in the window) and Y an orthonormal basis of the span of W's
-        gradients, S is modified in Y only, so that its Schur complement there,
-        ``(Y' S^-1 Y)^-1``, has no eigenvalue below a floor (negative ones reflected). When
-        the reduced Hessian on W's null space is positive definite (near a solution it is)
-        the result is, and the step, when W is the QP's active set, stays Newton's: the
-        reduced Hessian is untouched. Otherwise S's own eigenvalues below a floor are
-        replaced (:meth:`_modify_window`). Returns (Hessian, eigenvalues replaced)."""
-        d = self.qp.d
-        win = self._win_sl
-        dw = d[win]
-        schur = self._window_schur(r, damped)
-        self._how = "pd"
-        if _is_pd(schur):
-            return r, 0
-        w = lo == hi
-        if lam is not None:
-            w = w | (np.abs(lam * self.merit_scale) > 1e-9)
-        a = jac[w, win] * dw[None, :]
-        norm = np.linalg.norm(a, axis=1)
-        a = a[norm > 0] / norm[norm > 0, None]
-        if a.shape[0] > 0:
-            y, rr = np.linalg.qr(a.T)
-            diag = np.abs(np.diag(rr))
-            y = y[:, diag > 1e-9 * max(float(diag.max(initial=0.0)), 1e-300)]
-            try:
-                t = y.T @ np.linalg.solve(schur, y)  # the working set's S^-1
-                ev, v = np.linalg.eigh(0.5 * (t + t.T))
-                with np.errstate(divide="ignore"):
-                    s_ev = 1.0 / ev  # the Schur complement's eigenvalues
-                floor = 1e-6 * max(float(np.abs(s_ev[np.isfinite(s_ev)]).max(initial=0.0)), 1.0)
-                bad = ~(s_ev >= floor)
-                if np.all(np.isfinite(s_ev)):
-                    s2 = np.where(bad, np.maximum(np.abs(s_ev), floor), s_ev)
-                    yv = y @ v
-                    change = (yv * (s2 - s_ev)) @ yv.T
-                    if _is_pd(schur + change):
-                        self._how = "active"
-                        return self._with_window(r, change, dw), int(bad.sum())
-            except np.linalg.LinAlgError:
-                pass
-        self._how = "window"
-        change, bad_n = self._modify_window(schur)
-        return self._with_window(r, change, dw), bad_n
-
-    def _with_window(self, r: np.ndarray, change: np.ndarray, dw: np.ndarray) -> np.ndarray:
-        """``r`` with the scaled change (w, w) added to its window block."""
-        fixed = r.copy()
-        fixed[self._win_sl, self._win_sl] += change / self._dw2
-        return fixed
-
-    @staticmethod
-    def _modify_window(schur: np.ndarray) -> tuple[np.ndarray, int]:
-        """The change (w, w) to the window's Schur complement that replaces each of its
-        eigenvalues w below a floor (1e-8 of the largest) by ``NEGATIVE_CURVATURE_SCALE *
-        |w|`` (at least the floor); eigenvalues replaced. Outside the window the Hessian is
-        the cost's (positive definite), so the result is positive definite."""
-        w, v = np.linalg.eigh(schur)
-        floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
-        bad = w < floor
-        w2 = np.where(bad, np.maximum(NEGATIVE_CURVATURE_SCALE * np.abs(w), floor), w)
-        return (v * (w2 - w)) @ v.T, int(bad.sum())
-
-    def _convexify_dense(self, r: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, int]:
-        """The condensed QP's Hessian (jerks): ``r`` if positive definite (in the QP's
-        scaled variables ``d``), else with each eigenvalue w below a floor (1e-8 of the
-        largest) replaced by ``NEGATIVE_CURVATURE_SCALE * |w|``: the QP then sees a little
-        curvature along directions where the Lagrangian curves down and takes long steps
-        there, which the line search checks. (Reflecting, ``|w|``, made those steps so short
-        that the solver crawled along curved valleys.)"""
-        rs = r * d[:, None] * d[None, :]
-        rs = 0.5 * (rs + rs.T)
-        if _is_pd(rs):
-            return r, 0
-        w, v = np.linalg.eigh(rs)
-        floor = 1e-8 * max(float(np.abs(w).max()), 1.0)
-        bad = int((w < floor).sum())
-        w = np.where(w < floor, np.maximum(NEGATIVE_CURVATURE_SCALE * np.abs(w), floor), w)
-        return (v * w) @ v.T / d[:, None] / d[None, :], bad
-
     def _jerk_space(self) -> _JerkSpace:
         if self._jerk is None:
             assert self._sm is not None
@@ -512,7 +386,7 @@ class SQPSolver:
         hc = self.cost_hessian(sm)
         self._h = grid.h
         self.qp.set_grid(sm, np.diag(hc))
-        self._prepare_window(hc)
+        self.cvx.set_grid(hc, self.qp.d)
         if not warm:
             self.qp.reset()
         if qp_warm is not None and qp_warm.shape == (self.qp.n_rows,):
@@ -532,9 +406,7 @@ class SQPSolver:
                              lam=lam)
         f = sm.cost(c)
         v_sum, v_max = self._violations(states, jerks, vals.c, lo, hi)
-        self._filter: list[tuple[float, float]] = []
-        self._theta_max = 1e4 * max(1.0, v_sum)
-        self._theta_min = 1e-4 * max(1.0, v_sum)
+        self.filter.reset(v_sum)
         counts = _Counts()
         status, message, it = ITERATION_CAP, "", 0
         damping = 0.0  # Levenberg-Marquardt weight, relative to the Hessian's diagonal
@@ -574,7 +446,7 @@ class SQPSolver:
                 print(f"it {it} qp {res.status} {res.iterations}/{res.rounds} "
                       f"{res.time * 1e3:.2f} ms kkt {res.kkt:.1e} "
                       f"wall {(time.perf_counter() - start) * 1e3:.1f} ms "
-                      f"{self._how} alpha {alpha:.3g} acc {accepted} f {f:.6g} "
+                      f"{self.cvx.how} alpha {alpha:.3g} acc {accepted} f {f:.6g} "
                       f"viol {v_max:.3g} g.dz {first_order:.3g} |dc| {step_size:.2g} "
                       f"mu {mu:.3g} damp {damping:.2g}")
             if not accepted:
@@ -615,8 +487,10 @@ class SQPSolver:
         else the condensed QP (elastic if that is infeasible). Steps come back in the
         control points."""
         if (self.qp.warm or lam0 is not None) and not self._dense_inexact:
-            fixed, bad = self._convexify(data.hess, data.jac, data.lo, data.hi, lam,
-                                         damped=damping > 0.0)
+            working = data.lo == data.hi  # equality rows, and rows with a multiplier
+            if lam is not None:
+                working = working | (np.abs(lam * self.merit_scale) > 1e-9)
+            fixed, bad = self.cvx.convexify(data.hess, data.jac, working, damped=damping > 0.0)
             sdata = _with_hess(data, fixed)
             res = self.qp.solve(sdata, lam0=lam0, convex=True)
             counts.add(res, dense=False)
@@ -636,7 +510,7 @@ class SQPSolver:
             d2 = self._dense_qp(False).d**-2
             r_u = r_u + damping * float(np.mean(np.diag(r_u) / d2)) * np.diag(d2)
         qp = self._dense_qp(False)
-        r_u, bad = self._convexify_dense(r_u, qp.d)
+        r_u, bad = convexify_dense(r_u, qp.d)
         counts.convexified += bad
         assert self._sm is not None
         grad_u = js.jm.gradient(self._start_state(data), data.jerks).ravel()
@@ -699,7 +573,7 @@ class SQPSolver:
         sm = self._sm
 
         def ok(t: _Trial, a: float) -> bool:
-            return self._filter_accepts(f, v_sum, t.cost, t.v_sum, a, gd)
+            return self.filter.accepts(f, v_sum, t.cost, t.v_sum, a, gd)
 
         # a new plan's steps are held to the trust region max_step (the first ones from the
         # cold guess would move the control points by ~1 rad)
@@ -740,25 +614,6 @@ class SQPSolver:
             if ok(trial, alpha):
                 return _StepResult(res, True, alpha, mu, dc, trial, res.status)
         return _StepResult(res, False, alpha, mu, dc, trial, res.status)
-
-    def _filter_accepts(self, f: float, theta: float, f_t: float, theta_t: float,
-                        alpha: float, gd: float) -> bool:
-        """Wachter and Biegler's filter test (IPOPT's line search) for a trial point with cost
-        ``f_t`` and scaled violation ``theta_t``, reached with step ``alpha`` from ``(f,
-        theta)``; ``gd``: the full step's first-order cost change. Records the iterate in the
-        filter when the step is accepted for its violation decrease."""
-        if theta_t > self._theta_max:
-            return False
-        for th_j, f_j in self._filter:
-            if theta_t >= th_j and f_t >= f_j:
-                return False
-        if gd < 0.0 and alpha * (-gd) ** _S_F > _DELTA * theta ** _S_TH and (
-                theta <= self._theta_min):
-            return f_t <= f + _ARMIJO * alpha * gd  # an f-step: Armijo on the cost alone
-        if theta_t <= (1.0 - _GAMMA_TH) * theta or f_t <= f - _GAMMA_F * theta:
-            self._filter.append(((1.0 - _GAMMA_TH) * theta, f - _GAMMA_F * theta))
-            return True
-        return False
 
     def _trial(self, sm: SplineMap, c: np.ndarray, dc: np.ndarray, taus: np.ndarray,
                problem: CatchThrowProblem, lo: np.ndarray, hi: np.ndarray) -> _Trial:
@@ -809,14 +664,6 @@ def _with_hess(data: QPData, hess: np.ndarray) -> QPData:
 def _after_c(data: QPData) -> tuple:
     return (data.lo, data.hi, data.states, data.state_lo, data.state_hi, data.jerks,
             data.jerk_max)
-
-
-def _is_pd(m: np.ndarray) -> bool:
-    try:
-        np.linalg.cholesky(m)
-    except np.linalg.LinAlgError:
-        return False
-    return True
 
 
 __all__ = ["CONVERGED", "FAILED", "ITERATION_CAP", "REAL_TIME", "SQPResult", "SQPSolver",
