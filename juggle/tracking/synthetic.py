@@ -10,6 +10,7 @@ optional dropouts, ghost markers and NaN rows. Everything is seeded through the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,18 +47,49 @@ def integrate_flight(p0: np.ndarray, v0: np.ndarray, k: float, taus: np.ndarray,
 
 
 AIM_TOLERANCE = 1e-6  # [m] the shooting stops once the miss is below this
-AIM_RTOL = 1e-8  # the aim's integrations: 6e-9 m off the 1e-11 solution at a third of its cost
+AIM_STEPS = 50  # RK4 steps of the aim's integrations: 4e-10 m off the rtol 1e-12 solution of a
+# 0.9 s throw (k = 0.009), in a fifth of the time of DOP853 at rtol 1e-8
+
+
+def flight_end(p0: np.ndarray, v0: np.ndarray, k: float, t: float,
+               steps: int = AIM_STEPS) -> np.ndarray:
+    """Position (3,) [m] at ``t`` [s] after (p0, v0) under ``dv/dt = g - k |v| v``: classical
+    fixed-step Runge-Kutta on plain floats (the scripted partner aims inside the sim
+    process's real-time loop: this takes about 0.5 ms, scipy's DOP853 about 2.5 ms)."""
+    x, y, z = (float(c) for c in p0)
+    vx, vy, vz = (float(c) for c in v0)
+    gz = float(GRAVITY[2])
+    h = float(t) / steps
+    h2, h6 = 0.5 * h, h / 6.0
+    for _ in range(steps):
+        s1 = k * math.sqrt(vx * vx + vy * vy + vz * vz)
+        ax1, ay1, az1 = -s1 * vx, -s1 * vy, gz - s1 * vz
+        ux, uy, uz = vx + h2 * ax1, vy + h2 * ay1, vz + h2 * az1
+        s2 = k * math.sqrt(ux * ux + uy * uy + uz * uz)
+        ax2, ay2, az2 = -s2 * ux, -s2 * uy, gz - s2 * uz
+        wx, wy, wz = vx + h2 * ax2, vy + h2 * ay2, vz + h2 * az2
+        s3 = k * math.sqrt(wx * wx + wy * wy + wz * wz)
+        ax3, ay3, az3 = -s3 * wx, -s3 * wy, gz - s3 * wz
+        ex, ey, ez = vx + h * ax3, vy + h * ay3, vz + h * az3
+        s4 = k * math.sqrt(ex * ex + ey * ey + ez * ez)
+        ax4, ay4, az4 = -s4 * ex, -s4 * ey, gz - s4 * ez
+        x += h6 * (vx + 2.0 * (ux + wx) + ex)
+        y += h6 * (vy + 2.0 * (uy + wy) + ey)
+        z += h6 * (vz + 2.0 * (uz + wz) + ez)
+        vx += h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4)
+        vy += h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4)
+        vz += h6 * (az1 + 2.0 * (az2 + az3) + az4)
+    return np.array([x, y, z])
 
 
 def aim(p0: np.ndarray, target: np.ndarray, flight_time: float, k: float = 0.0) -> np.ndarray:
     """Launch velocity [m/s] that carries a ball from ``p0`` to ``target`` in ``flight_time``
-    (with drag ``k``: shooting until the miss is below :data:`AIM_TOLERANCE`; the scripted
-    partner aims in the sim process's real-time loop, where the 1e-11 integrations of six
-    rounds stalled the simulated WAM for 15-45 ms)."""
+    (with drag ``k``: shooting with :func:`flight_end` until the miss is below
+    :data:`AIM_TOLERANCE`; the scripted partner aims in the sim process's real-time loop, where
+    six rounds of scipy's integrations at rtol 1e-11 stalled the simulated WAM for 15-45 ms)."""
     v = (target - p0 - 0.5 * GRAVITY * flight_time**2) / flight_time
     for _ in range(6 if k > 0.0 else 0):  # shooting; the miss shrinks ~k T per round
-        end, _ = integrate_flight(p0, v, k, np.array([flight_time]), AIM_RTOL)
-        miss = target - end[0]
+        miss = target - flight_end(p0, v, k, flight_time)
         v = v + miss / flight_time
         if np.abs(miss).max() < AIM_TOLERANCE:  # after this correction: ~k T of it
             break
