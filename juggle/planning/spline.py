@@ -144,6 +144,8 @@ class SplineMap:
         self.Q = q  # cost = sum_j c[:, j]^T Q c[:, j]
         self._basis_matrix: np.ndarray | None = None
         self._jerk_matrix: np.ndarray | None = None
+        self._start_inv: np.ndarray | None = None  # the boundary bases' inverses (3, 3)
+        self._end_inv: np.ndarray | None = None
 
     # ------------------------------------------------------------------ evaluation
     def states(self, c: np.ndarray) -> np.ndarray:
@@ -172,13 +174,15 @@ class SplineMap:
     # ------------------------------------------------------------------ boundaries
     def start_points(self, s0: np.ndarray) -> np.ndarray:
         """Control points 0, 1, 2 (3, 4) of the state ``s0`` (12,) at the first knot."""
-        b = self.state_basis[0]  # (o, r), lower triangular in r
-        return np.linalg.solve(b, s0.reshape(3, NJ))
+        if self._start_inv is None:  # (o, r), lower triangular in r
+            self._start_inv = np.linalg.inv(self.state_basis[0])
+        return self._start_inv @ np.reshape(s0, (3, NJ))
 
     def end_points(self, s_end: np.ndarray) -> np.ndarray:
         """Control points N, N + 1, N + 2 (3, 4) of the state ``s_end`` (12,) at the end."""
-        b = self.state_basis[-1]
-        return np.linalg.solve(b, s_end.reshape(3, NJ))
+        if self._end_inv is None:
+            self._end_inv = np.linalg.inv(self.state_basis[-1])
+        return self._end_inv @ np.reshape(s_end, (3, NJ))
 
     def basis_matrix(self) -> np.ndarray:
         """(3 (N + 1), N + 3): row ``3 k + o`` gives the o-th derivative at knot k as a
