@@ -28,15 +28,12 @@ from __future__ import annotations
 import threading
 import time
 
-# The partner aims with scipy.integrate: importing it at the first throw would stall the
-# real-time loop for 80 ms.
 import numpy as np
-import scipy.integrate  # noqa: F401
 
 from juggle.model.robot import load_robot
 from juggle.runtime.codec import encode_throw
 from juggle.runtime.node import Node
-from juggle.runtime.records import MAX_VISIBLE, MODES
+from juggle.runtime.records import FAULT, MAX_VISIBLE, MODES
 from juggle.sim.truth import ThrowRecord
 from juggle.sim.world import World
 
@@ -164,6 +161,8 @@ def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu
             if emu is not None:
                 _serve(emu)  # the frames that came, then the safety module's checks
                 emu.advance(dt)
+                if (failed := emu.failure()) is not None and node.state != FAULT:
+                    node.fault(failed[:150])  # the arm is idle; the supervisor stops the run
                 if not idle_since and emu.safety.faults_seen:
                     # the safety module idled the arm: the heartbeat fault (no position
                     # requests), or a velocity or torque fault that came first (an arm left

@@ -54,6 +54,31 @@ class EmulatorConfig:
     torque_fault: int = 8000
 
 
+# What a puck holds, inclusive ranges: a SET outside is ignored (and counted), as a puck refuses
+# values it cannot hold. MODE and STAT: the firmware's values (libbarrett MotorPuck::MotorMode,
+# Puck::STATUS_RESET/READY); PIDX: a slot of the 4-DoF WAM's packed torque frame (wam-can.md);
+# IPNM, CTS: positive (the puck divides by IPNM; CTS counts per revolution) within a 16- and a
+# 24-bit field; GRPA-C: a node or group number (5 bits, libbarrett Puck::NODE_ID_MASK).
+SET_RANGES: dict[Prop, tuple[int, int]] = {
+    Prop.MODE: (min(MotorMode), max(MotorMode)),
+    Prop.PIDX: (1, 4),
+    Prop.IPNM: (1, 0x7FFF),
+    Prop.CTS: (1, 0xFFFFFF),
+    Prop.GRPA: (0, ids.NODE_MASK),
+    Prop.GRPB: (0, ids.NODE_MASK),
+    Prop.GRPC: (0, ids.NODE_MASK),
+}
+
+
+def set_allowed(name: Prop, value: int) -> bool:
+    """Whether a puck accepts ``value`` for its property ``name`` (:data:`SET_RANGES`; STAT
+    only RESET or READY; properties without a range take any value)."""
+    if name == Prop.STAT:
+        return value in (Stat.RESET, Stat.READY)
+    lo, hi = SET_RANGES.get(name, (-(2**31), 2**31 - 1))
+    return lo <= value <= hi
+
+
 @dataclass
 class EmulatedPuck:
     """One motor puck. ``props`` holds MODE, T, CTS, IPNM, PIDX, GRPA-C and the rest."""
@@ -66,6 +91,7 @@ class EmulatedPuck:
     offset: int = 0  # reported minus true counts
     powered: bool = True
     silent: bool = False  # a test's broken puck: hears everything, answers nothing
+    refused: int = 0  # SETs of a value it cannot hold (ignored)
 
     @classmethod
     def power_up(cls, cfg: EmulatorConfig, i: int, q: np.ndarray, awake: bool, zeroed: bool
@@ -114,12 +140,17 @@ class EmulatedPuck:
         return pr.encode_property_reply(self.node, req.prop, int(value))
 
     def set(self, req: pr.SetRequest, q: np.ndarray) -> bool:
-        """Apply a SET; True if it changed the torque or the mode (the arm needs an update)."""
+        """Apply a SET; True if it changed the torque or the mode (the arm needs an update). A
+        value the puck cannot hold (:func:`set_allowed`) is ignored and counted in
+        :attr:`refused`."""
         name = self.table().name(req.prop)
         if not self.powered or name is None or name in (Prop.VERS, Prop.ROLE, Prop.SN, Prop.ID):
             return False
+        if not set_allowed(name, req.value):
+            self.refused += 1
+            return False
         if name == Prop.STAT:
-            self.stat = Stat.READY if req.value == Stat.READY else Stat.RESET
+            self.stat = Stat(req.value)
         elif name == Prop.P:
             self.offset = req.value - self.true_counts(q)
         elif name == Prop.T:
@@ -130,14 +161,17 @@ class EmulatedPuck:
 
     def take_torque(self, frame: pr.PackedTorques) -> None:
         """Keep this puck's slot of a packed torque frame (if it is for property T)."""
-        if self.ready and frame.prop == self.table().numbers.get(Prop.T):
-            self.props[Prop.T] = frame.counts[self.props[Prop.PIDX] - 1]
+        slot = self.props[Prop.PIDX] - 1
+        if self.ready and frame.prop == self.table().numbers.get(Prop.T) and (
+                0 <= slot < len(frame.counts)):
+            self.props[Prop.T] = frame.counts[slot]
 
     def motor_torque(self) -> float:
         """The torque at the motor [N m] (zero unless in torque mode)."""
-        if not self.ready or self.props[Prop.MODE] != MotorMode.TORQUE:
+        ipnm = self.props[Prop.IPNM]
+        if not self.ready or self.props[Prop.MODE] != MotorMode.TORQUE or ipnm <= 0:
             return 0.0
-        return self.props[Prop.T] / self.props[Prop.IPNM]
+        return self.props[Prop.T] / ipnm
 
 
-__all__ = ["EmulatedPuck", "EmulatorConfig"]
+__all__ = ["SET_RANGES", "EmulatedPuck", "EmulatorConfig", "set_allowed"]

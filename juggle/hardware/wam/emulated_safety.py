@@ -68,6 +68,11 @@ class SafetyLogic:
         self._set_mode(SafetyMode(value))
         return True
 
+    def internal_fault(self) -> None:
+        """The emulator failed inside: latched as an ``other`` fault (the pendant shows it),
+        and to idle."""
+        self.fault("other")
+
     def press_estop(self) -> None:
         """The E-stop button: cuts the pucks' power; ZERO is lost."""
         self.button = Button.ESTOP

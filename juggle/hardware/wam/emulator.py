@@ -19,6 +19,13 @@ methods take the emulator's lock, so a thread may serve while another steps.
 Torques reach the arm only while the safety module is active and the puck in torque mode:
 ``tau = j2mp^T @ (T / IPNM)``. Activation puts the awake pucks in torque mode, idle and E-stop
 put them in idle, and the E-stop cuts their power (they power up again in reset).
+
+Hostile input: a SET of a value a puck or the safety module cannot hold (:func:`~.emulated_pucks.
+set_allowed`, :data:`SAFETY_SET_RANGES`) is ignored and counted per node
+(:meth:`~WamEmulator.refused_sets`); a malformed frame is counted and dropped. Should anything
+inside the emulator raise all the same (a bug, a broken arm backend), it fails safe: the pucks
+drop to idle with zero torque, the safety module to idle, the arm gets zero torque, and
+:attr:`~WamEmulator.error` holds the exception for its owner to report; it keeps serving, idle.
 """
 
 from __future__ import annotations
@@ -41,6 +48,11 @@ from juggle.hardware.wam.safety import VELOCITY_SCALE, PendantState, SafetyMode
 from juggle.model import wam4
 
 _SAFETY_FIXED = {Prop.ROLE: 2, Prop.SN: 1010, Prop.ID: ids.SAFETY_MODULE, Prop.STAT: Stat.READY}
+# What the safety module holds (inclusive): the limits are non-negative counts (0: the check is
+# off; libbarrett SafetyModule::setVelocityLimit / setTorqueLimit), IFAULT a count of faults
+# to ignore, ZERO a flag.
+SAFETY_SET_RANGES = {Prop.VL1: (0, 0xFFFF), Prop.VL2: (0, 0xFFFF), Prop.TL1: (0, 0xFFFF),
+                     Prop.TL2: (0, 0xFFFF), Prop.IFAULT: (0, 0xFFFF), Prop.ZERO: (0, 1)}
 
 
 class WamEmulator:
@@ -55,7 +67,9 @@ class WamEmulator:
         self.cfg = cfg = config or EmulatorConfig()
         self.t = 0.0  # emulated time [s]
         self.frames = self.malformed = 0  # frames from the host handled; of them, malformed
-        self.error: BaseException | None = None  # what ended the service thread
+        self.error: BaseException | None = None  # the internal failure that idled the arm
+        self.internal_errors = 0  # exceptions caught inside the emulator (each idled the arm)
+        self.safety_refused = 0  # SETs to the safety module of a value it cannot hold
         self.safety_silent = False
         self._lock = threading.RLock()
         self._thread: threading.Thread | None = None
@@ -97,30 +111,53 @@ class WamEmulator:
 
     # --- frames -------------------------------------------------------------------------------
     def handle(self, msg: can.Message) -> list[can.Message]:
-        """The replies to one received message (no bus I/O). Only the host's frames count."""
+        """The replies to one received message (no bus I/O). Only the host's frames count.
+        Never raises: an internal failure idles the arm (:meth:`fail_safe`)."""
         with self._lock:
-            if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
-                return []
-            frame = pr.Frame.from_message(msg)
-            if frame.sender != ids.HOST:
-                return []
-            self.frames += 1
             try:
-                req = pr.decode_request(frame)
-            except CanProtocolError:
-                self.malformed += 1
+                return self._handle(msg)
+            except Exception as exc:  # fail safe, whatever it was
+                self.fail_safe(exc)
                 return []
-            if ids.is_group(req.to):
-                targets = [p for p in self.pucks if p.in_group(req.to)]
-            else:
-                targets = [p for p in self.pucks if p.node == req.to]
-            q = self._encoders(msg) if targets else np.zeros(4)
-            out = [r for p in targets if (r := self._puck_request(p, req, q)) is not None]
-            if req.to == ids.SAFETY_MODULE and (r := self._safety_request(req)) is not None:
-                out.append(r)
-            if isinstance(req, pr.PackedTorques) and targets:
-                self._torque_changed()
-            return [f.to_message() for f in out]
+
+    def fail_safe(self, exc: BaseException) -> None:
+        """An internal failure: every puck idle with zero torque, the safety module idle, zero
+        torque to the arm; ``exc`` kept in :attr:`error` (the first one) and counted."""
+        with self._lock:
+            self.internal_errors += 1
+            if self.error is None:
+                self.error = exc
+            for puck in self.pucks:
+                puck.props[Prop.T] = 0
+                puck.props[Prop.MODE] = MotorMode.IDLE
+            try:
+                self.safety.internal_fault()
+            finally:
+                self.arm.apply(np.zeros(4))
+
+    def _handle(self, msg: can.Message) -> list[can.Message]:
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            return []
+        frame = pr.Frame.from_message(msg)
+        if frame.sender != ids.HOST:
+            return []
+        self.frames += 1
+        try:
+            req = pr.decode_request(frame)
+        except CanProtocolError:
+            self.malformed += 1
+            return []
+        if ids.is_group(req.to):
+            targets = [p for p in self.pucks if p.in_group(req.to)]
+        else:
+            targets = [p for p in self.pucks if p.node == req.to]
+        q = self._encoders(msg) if targets else np.zeros(4)
+        out = [r for p in targets if (r := self._puck_request(p, req, q)) is not None]
+        if req.to == ids.SAFETY_MODULE and (r := self._safety_request(req)) is not None:
+            out.append(r)
+        if isinstance(req, pr.PackedTorques) and targets:
+            self._torque_changed()
+        return [f.to_message() for f in out]
 
     def _encoders(self, msg: can.Message) -> np.ndarray:
         """The joint angles the encoders read when ``msg`` reached the pucks: when it was sent
@@ -152,6 +189,9 @@ class WamEmulator:
         if isinstance(req, pr.SetRequest):
             if name == Prop.MODE:
                 s.host_set_mode(req.value)
+            elif name in SAFETY_SET_RANGES and not (
+                    SAFETY_SET_RANGES[name][0] <= req.value <= SAFETY_SET_RANGES[name][1]):
+                self.safety_refused += 1
             elif name == Prop.ZERO:
                 s.zeroed = req.value == 1
             elif name in (Prop.VL1, Prop.VL2, Prop.TL1, Prop.TL2):
@@ -171,13 +211,17 @@ class WamEmulator:
 
     # --- time and service ---------------------------------------------------------------------
     def advance(self, dt: float) -> None:
-        """Step the arm by ``dt`` [s], then run the velocity and heartbeat checks."""
+        """Step the arm by ``dt`` [s], then run the velocity and heartbeat checks (an internal
+        failure idles the arm, :meth:`fail_safe`)."""
         with self._lock:
-            self.arm.step(dt)
-            self.t += dt
-            q, qd = self.arm.joint_state()
-            self.safety.check_speed(watched_speed(q, qd))
-            self.safety.check_heartbeat(self.now())
+            try:
+                self.arm.step(dt)
+                self.t += dt
+                q, qd = self.arm.joint_state()
+                self.safety.check_speed(watched_speed(q, qd))
+                self.safety.check_heartbeat(self.now())
+            except Exception as exc:  # fail safe, whatever it was
+                self.fail_safe(exc)
 
     def now(self) -> float:
         """The safety module's time [s]: the ``clock``, or the emulated time."""
@@ -211,8 +255,8 @@ class WamEmulator:
                 if step is not None and (n := int((time.monotonic() - last) / step)):
                     self.advance(min(n, 5) * step)
                     last += n * step
-        except Exception as exc:  # the owner reads it (a closed bus, a broken backend)
-            self.error = exc
+        except Exception as exc:  # a closed bus: the thread ends, the arm idle
+            self.fail_safe(exc)
 
     def stop(self) -> None:
         """Stop the service thread (the bus stays open: its owner shuts it down)."""
@@ -272,6 +316,24 @@ class WamEmulator:
         with self._lock:
             return np.array([p.props[Prop.T] for p in self.pucks])
 
+    def failure(self) -> str | None:
+        """What idled the arm from inside (:meth:`fail_safe`), as the sim process reports it;
+        None while the emulator works."""
+        with self._lock:
+            if self.error is None:
+                return None
+            e = self.error
+            return (f"WAM emulator failed, arm idled ({self.internal_errors}x): "
+                    f"{type(e).__name__}: {e}")
+
+    def refused_sets(self) -> dict[int, int]:
+        """SETs ignored for a value the node cannot hold, by node (pucks 1-4, the safety
+        module)."""
+        with self._lock:
+            out = {p.node: p.refused for p in self.pucks}
+            out[ids.SAFETY_MODULE] = self.safety_refused
+            return out
+
     def puck_modes(self) -> tuple[int, ...]:
         with self._lock:
             return tuple(p.props[Prop.MODE] for p in self.pucks)
@@ -285,4 +347,4 @@ class WamEmulator:
             return self.safety.pendant()
 
 
-__all__ = ["EmulatorConfig", "WamEmulator"]
+__all__ = ["SAFETY_SET_RANGES", "EmulatorConfig", "WamEmulator"]

@@ -258,3 +258,102 @@ def test_serve_and_the_realtime_thread(make_emu, bus, channel):
         assert emu.t > 0 and emu.error is None
     finally:
         host.shutdown()
+
+
+# --- hostile input: SETs a puck cannot hold, failures inside --------------------------------
+
+def test_a_zero_ipnm_is_refused_and_the_torques_stay_scaled(make_emu):
+    """SET IPNM=0 from the host killed the emulator thread (ZeroDivisionError) on 592ef20."""
+    emu = make_emu(awake=True)
+    assert emu.shift_activate()
+    put(emu, 1, Prop.IPNM, 0)
+    put(emu, 2, Prop.IPNM, -5)
+    assert get(emu, 1, Prop.IPNM) == 2700 and get(emu, 2, Prop.IPNM) == 2700
+    torques(emu, [270, 0, 0, 0])
+    np.testing.assert_allclose(emu.applied_torque(), wam4.J2MP.T @ np.array([0.1, 0, 0, 0]))
+    assert emu.refused_sets()[1] == 1 and emu.refused_sets()[2] == 1
+    assert emu.error is None
+
+
+def test_a_pidx_outside_the_torque_frame_is_refused(make_emu):
+    """SET PIDX=9, then packed torques: IndexError on 592ef20, with the last torques applied."""
+    emu = make_emu(awake=True)
+    assert emu.shift_activate()
+    put(emu, 1, Prop.PIDX, 9)
+    put(emu, 1, Prop.PIDX, 0)
+    torques(emu, [100, 200, 300, 400])
+    assert emu.puck_torques().tolist() == [100, 200, 300, 400]  # PIDX still 1
+    assert emu.refused_sets()[1] == 2 and emu.error is None
+
+
+@pytest.mark.parametrize("prop, value", [(Prop.MODE, 77), (Prop.MODE, -1), (Prop.STAT, 5),
+                                         (Prop.GRPA, 40), (Prop.CTS, 0)])
+def test_values_a_puck_cannot_hold_are_ignored_and_counted(make_emu, prop, value):
+    emu = make_emu(awake=True)
+    before = get(emu, 3, prop)
+    put(emu, 3, prop, value)
+    assert get(emu, 3, prop) == before
+    assert emu.refused_sets() == {1: 0, 2: 0, 3: 1, 4: 0, ids.SAFETY_MODULE: 0}
+
+
+def test_the_safety_module_refuses_negative_limits(make_emu):
+    emu = make_emu(awake=True)
+    put(emu, ids.SAFETY_MODULE, Prop.VL2, -5)
+    put(emu, ids.SAFETY_MODULE, Prop.ZERO, 7)
+    assert get(emu, ids.SAFETY_MODULE, Prop.VL2) == int(1.5 * 0x1000)
+    assert emu.refused_sets()[ids.SAFETY_MODULE] == 2
+    put(emu, ids.SAFETY_MODULE, Prop.VL2, 0)  # zero: the check off, as libbarrett allows
+    assert get(emu, ids.SAFETY_MODULE, Prop.VL2) == 0
+
+
+class _InjectedError(RuntimeError):
+    pass
+
+
+def test_a_failure_inside_handling_idles_the_arm_and_is_reported(make_emu, monkeypatch):
+    emu = make_emu(awake=True)
+    assert emu.shift_activate()
+    torques(emu, [500, 500, 500, 500])
+    assert np.any(emu.arm.tau != 0)
+
+    def broken(frame):
+        raise _InjectedError("a bug")
+
+    monkeypatch.setattr(emu.pucks[2], "take_torque", broken)
+    assert ask(emu, pr.encode_packed_torques([900] * 4, MOTOR.number(Prop.T))) == []
+    assert isinstance(emu.error, _InjectedError) and emu.internal_errors == 1
+    assert emu.mode is SafetyMode.IDLE and "other" in emu.safety.faults_seen
+    assert np.all(emu.arm.tau == 0) and np.all(emu.applied_torque() == 0)
+    assert emu.puck_modes() == (MotorMode.IDLE,) * 4
+    assert "WAM emulator failed, arm idled" in emu.failure() and "a bug" in emu.failure()
+    assert get(emu, 1, Prop.ID) == 1  # it still answers, idle
+    assert not emu.shift_activate()  # the fault is latched until the operator's Shift-idle
+
+
+def test_a_broken_arm_backend_fails_safe_in_advance(make_emu):
+    class BrokenArm(RigidArm):
+        def step(self, dt):
+            raise _InjectedError("the backend")
+
+    emu = make_emu(arm=BrokenArm(q0=Q), awake=True)
+    assert emu.shift_activate()
+    torques(emu, [500, 0, 0, 0])
+    emu.advance(0.002)
+    assert isinstance(emu.error, _InjectedError) and emu.mode is SafetyMode.IDLE
+    assert np.all(emu.arm.tau == 0)
+    assert emu.failure() is not None
+
+
+def test_the_service_thread_idles_the_arm_when_its_bus_dies(make_emu, bus):
+    emu = make_emu(awake=True)
+    assert emu.shift_activate()
+    torques(emu, [500, 0, 0, 0])
+    emu.start()
+    bus.shutdown()  # recv raises in the thread
+    for _ in range(500):
+        if emu.error is not None:
+            break
+        emu._stop.wait(0.01)
+    emu.stop()
+    assert emu.error is not None and np.all(emu.arm.tau == 0)
+    assert emu.mode is SafetyMode.IDLE
