@@ -116,6 +116,10 @@ def run(node: Node) -> None:
                      can_errors=getattr(link, "errors", 0),
                      can_missed_before_run=getattr(link, "missed_before_run", 0),
                      motor_clipped=link.driver.stats.torque_clipped
+                     if isinstance(link, CanRobotLink) else 0,
+                     can_unsolicited=link.driver.stats.stray
+                     if isinstance(link, CanRobotLink) else 0,
+                     can_malformed=link.driver.stats.malformed
                      if isinstance(link, CanRobotLink) else 0)
         node.beat()
     link.send_idle(node.clock.now())

@@ -62,7 +62,7 @@ STATS: dict[str, tuple[str, ...]] = {
     "control": ("ticks", "overruns", "period_err_us_p99", "period_err_us_max", "mode", "stage",
                 "rejected", "clipped", "safe_stops", "plan_latency_us_p50",
                 "plan_latency_us_p99", "planner_silent", "can_errors",
-                "can_missed_before_run", "motor_clipped"),
+                "can_missed_before_run", "motor_clipped", "can_unsolicited", "can_malformed"),
     "logger": ("records", "dropped", "bytes", "files"),
 }
 N_STATS = max(len(v) for v in STATS.values())

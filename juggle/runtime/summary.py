@@ -105,7 +105,7 @@ def _status(st: np.ndarray | None) -> dict[str, Any]:
     names = STATS["control"]
     last = st["stats"][-1]
     out: dict[str, Any] = {}
-    for key in ("overruns", "motor_clipped"):
+    for key in ("overruns", "motor_clipped", "can_unsolicited", "can_malformed"):
         v = last[names.index(key)]
         out[key] = int(v) if math.isfinite(v) else None
     return out

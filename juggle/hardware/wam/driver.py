@@ -26,9 +26,10 @@ Late replies of a failed cycle are dropped at the next one.
 
 from __future__ import annotations
 
+import collections
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import can
 import numpy as np
@@ -36,6 +37,7 @@ import numpy as np
 from juggle.hardware.wam import ids
 from juggle.hardware.wam import protocol as pr
 from juggle.hardware.wam.errors import (
+    CanProtocolError,
     NotActiveError,
     NotArmedError,
     NotZeroedError,
@@ -106,11 +108,18 @@ class WamState:
 
 @dataclass
 class DriverStats:
+    """What the driver's cycles saw. ``unsolicited`` counts the frames nobody waited for by
+    (kind, sending node): ``stray`` (well formed: late replies, broadcasts, other traffic) and
+    ``malformed`` (not what their id says); neither ever stops the cycle."""
+
     cycles: int = 0  # successful position reads
     missed: int = 0  # reads that raised ReplyTimeoutError
     stray: int = 0  # frames nobody waited for (late replies, broadcasts, other traffic)
+    malformed: int = 0  # of them, frames that did not parse (counted, dropped)
     safety_polls: int = 0  # GET MODE polls sent by the cycle
     torque_clipped: int = 0  # torque commands with a motor saturated at count_limit
+    unsolicited: collections.Counter[tuple[str, int]] = field(
+        default_factory=collections.Counter)
 
 
 class WamDriver:
@@ -243,16 +252,28 @@ class WamDriver:
 
     # --- the cycle ----------------------------------------------------------------------------
     def _on_other(self, frame: pr.Frame) -> None:
-        """Frames nobody waited for: the safety poll's MODE reply, late positions, broadcasts."""
+        """Frames nobody waited for: the safety poll's MODE reply, late positions, broadcasts,
+        and anything else on the bus; counted by kind and node, never raised (libbarrett, too,
+        parses only the reply it waits for)."""
         mode_number = self.setup.number(ids.SAFETY_MODULE, Prop.MODE, default=-1)
         if frame.to == ids.PROPERTY_REPLY and frame.sender == ids.SAFETY_MODULE:
-            reply = pr.decode_property_reply(frame)
+            try:
+                reply = pr.decode_property_reply(frame)
+            except CanProtocolError:
+                self._unsolicited("malformed", frame)
+                return
             if reply.prop == mode_number and reply.value in (0, 1, 2):
                 self.safety_mode_seen = SafetyMode(reply.value)
                 if self.armed and reply.value != SafetyMode.ACTIVE:
                     self._dropped = SafetyMode(reply.value)
                 return
-        self.stats.stray += 1
+        self._unsolicited("stray", frame)
+
+    def _unsolicited(self, kind: str, frame: pr.Frame) -> None:
+        st = self.stats
+        st.stray += 1
+        st.malformed += kind == "malformed"
+        st.unsolicited[(kind, frame.sender)] += 1
 
     def read_state(self) -> WamState:
         """Request the positions, collect the four replies, convert them to (q, qd)."""

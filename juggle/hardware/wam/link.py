@@ -16,6 +16,7 @@ the awaited reply go to its ``on_other`` hook (the driver's late positions, safe
 
 from __future__ import annotations
 
+import collections
 import time
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -55,6 +56,7 @@ class PuckLink:
         self.bus = bus
         self.error_frames_fatal = error_frames_fatal
         self.error_frames = 0
+        self.ignored: collections.Counter[str] = collections.Counter()  # remote, extended, fd
         self.on_other: Callable[[pr.Frame], None] = lambda frame: None
 
     def send(self, frame: pr.Frame) -> None:
@@ -78,7 +80,12 @@ class PuckLink:
                 self.error_frames += 1
                 if self.error_frames_fatal:
                     raise CanBusError(f"the CAN interface reported a bus error: {msg}")
-            elif not (msg.is_remote_frame or msg.is_extended_id or msg.is_fd):
+            elif msg.is_remote_frame or msg.is_extended_id or msg.is_fd:
+                # no puck sends these: counted, never taken for a reply
+                kind = ("remote" if msg.is_remote_frame else
+                        "extended" if msg.is_extended_id else "fd")
+                self.ignored[kind] += 1
+            else:
                 return pr.Frame(int(msg.arbitration_id), bytes(msg.data[: msg.dlc]))
             if time.monotonic() >= deadline:
                 return None

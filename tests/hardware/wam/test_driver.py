@@ -338,3 +338,73 @@ def test_open_bus_from_settings(channel):
         open_bus({"channel": "can0"})
     with pytest.raises(CanBusError, match="cannot open"):
         open_bus({"interface": "no-such-interface", "channel": "x"})
+
+
+# --- hostile traffic: frames nobody asked for ---------------------------------------------
+
+def _intruder(rig):
+    import can
+    return can.Bus(interface="virtual", channel=rig.channel, receive_own_messages=False)
+
+
+def test_a_malformed_unsolicited_frame_from_the_safety_module_is_counted_not_raised(make_rig):
+    """On 592ef20 one unparsable property reply from the safety module's id raised
+    CanProtocolError out of read_state and stopped the cycle."""
+    from juggle.hardware.wam import protocol as pr
+
+    rig = make_rig(zeroed=True)
+    rig.drv.connect()
+    rig.activate_and_start()
+    bad = pr.Frame(ids.bus_id(ids.SAFETY_MODULE, ids.PROPERTY_REPLY), bytes([0x88]))
+    intruder = _intruder(rig)
+    try:
+        for _ in range(3):
+            intruder.send(bad.to_message())
+        for _ in range(10):  # safety polls every 5 cycles: their replies still count
+            state = rig.drv.read_state()
+            rig.drv.send_torques(np.zeros(4))
+    finally:
+        intruder.shutdown()
+    assert np.all(np.isfinite(state.q))
+    st = rig.drv.stats
+    assert st.unsolicited[("malformed", ids.SAFETY_MODULE)] == 3 and st.malformed == 3
+    assert rig.drv.safety_mode_seen is SafetyMode.ACTIVE and rig.drv.armed
+
+
+def test_unsolicited_frames_from_any_node_are_counted_by_node(make_rig):
+    import can
+
+    from juggle.hardware.wam import protocol as pr
+
+    rig = make_rig(zeroed=True)
+    rig.drv.connect()
+    intruder = _intruder(rig)
+    try:
+        intruder.send(pr.encode_property_reply(7, 5, 123).to_message())  # a puck not on a WAM4
+        intruder.send(pr.Frame(ids.bus_id(20, 3), bytes(8)).to_message())  # anything at all
+        intruder.send(pr.Frame(ids.bus_id(2, ids.MOTOR_POSITION), bytes([1])).to_message())
+        intruder.send(can.Message(arbitration_id=0x1ABCDEF, is_extended_id=True, data=b"x"))
+        intruder.send(can.Message(arbitration_id=0x423, is_remote_frame=True))
+        rig.drv.read_state()  # the drain before the request takes them
+    finally:
+        intruder.shutdown()
+    u = rig.drv.stats.unsolicited
+    assert u[("stray", 7)] == 1 and u[("stray", 20)] == 1 and u[("stray", 2)] == 1
+    assert rig.drv.link.ignored == {"extended": 1, "remote": 1}
+
+
+def test_a_malformed_reply_to_the_awaited_request_stays_a_fault(make_rig):
+    from juggle.hardware.wam import CanProtocolError
+    from juggle.hardware.wam import protocol as pr
+
+    rig = make_rig(zeroed=True)
+    rig.drv.connect()
+    intruder = _intruder(rig)
+    try:  # queued before the GET: the first frame from the safety module to the reply group
+        intruder.send(pr.Frame(ids.bus_id(ids.SAFETY_MODULE, ids.PROPERTY_REPLY),
+                               bytes([0x88, 0x00, 0x01])).to_message())
+        with pytest.raises(CanProtocolError, match="dlc 4 or 6"):
+            rig.drv.safety_mode()
+    finally:
+        intruder.shutdown()
+    assert rig.drv.safety_mode() is SafetyMode.IDLE  # and the driver goes on
