@@ -6,6 +6,10 @@ frame time of ``mocap.rate_hz``, exposes them through :class:`juggle.sim.mocap.S
 (noise, dropout, latency); a frame is published when its delivery time (simulated) comes.
 The fault injection ``runtime.inject: mocap_nan`` turns every marker to NaN from
 ``runtime.inject_at`` on.
+
+Either source's markers pass the plausibility gate (:class:`juggle.tracking.gate.MarkerGate`:
+finite, inside the tracking volume, within reach of a recent frame) before they are published;
+the gate's and the NatNet receiver's rejection counters are this process's status.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from juggle.runtime.clock import LoopClock
 from juggle.runtime.codec import encode_frame
 from juggle.runtime.node import Node
 from juggle.sim.mocap import SimMocap
+from juggle.tracking.gate import MarkerGate
 
 POLL = 0.001  # [s] how often the simulated cameras look at the sim's newest state
 NATNET_POLL = 0.002  # [s] the longest wait for a datagram (then the heartbeat)
@@ -31,6 +36,7 @@ def run(node: Node) -> None:
     mocap = SimMocap(cfg, np.random.default_rng([cfg.sim.seed, 0x6D6F636170]))
     truth = node.reader("truth")
     frames = node.writer("frames")
+    gate = MarkerGate.from_config(cfg)
     if not node.ready(rt.start_timeout):
         return
     clock = LoopClock(node.clock, POLL, spin=0.0)
@@ -52,10 +58,16 @@ def run(node: Node) -> None:
             markers = frame.markers
             if poison and now >= rt.inject_at:
                 markers = np.full((max(1, len(markers)), 3), np.nan)
-            encode_frame(frames.staging, frame.t, markers)
+            encode_frame(frames.staging, frame.t, gate.filter(frame.t, markers))
             frames.publish(node.clock.now())
-        node.set(frames=mocap.frames, delivered=frames.seq, truth_stale=stale)
+        node.set(frames=mocap.frames, delivered=frames.seq, truth_stale=stale,
+                 **gate_stats(gate))
         node.beat()
+
+
+def gate_stats(gate: MarkerGate) -> dict[str, float]:
+    g = gate.counts
+    return {"implausible_outside": g.outside, "implausible_jump": g.jump}
 
 
 def _run_natnet(node: Node) -> None:
@@ -68,6 +80,7 @@ def _run_natnet(node: Node) -> None:
     cfg, rt, n = node.cfg, node.cfg.runtime, node.cfg.natnet
     transform = capture_transform(cfg)
     frames = node.writer("frames")
+    gate = MarkerGate.from_config(cfg)
     client_cfg = client_config(cfg)
     if not node.ready(rt.start_timeout):
         return
@@ -86,9 +99,13 @@ def _run_natnet(node: Node) -> None:
                 markers = f.in_world(transform)
                 if poison and node.clock.now() >= rt.inject_at:
                     markers = np.full((max(1, len(markers)), 3), np.nan)
-                encode_frame(frames.staging, f.t_exposure, markers)
+                encode_frame(frames.staging, f.t_exposure,
+                             gate.filter(f.t_exposure, markers))
                 frames.publish(node.clock.now())
             c = client.counts
-            node.set(frames=c.frames, delivered=frames.seq,
-                     bad_packets=c.truncated + c.malformed + c.foreign)
+            node.set(frames=c.frames, delivered=frames.seq, bad_packets=c.dropped,
+                     truncated=c.truncated, malformed=c.malformed, foreign=c.foreign,
+                     oversized=c.oversized, out_of_order=c.out_of_order,
+                     unsolicited=c.unsolicited, no_version=c.no_version, internal=c.internal,
+                     missed=c.missed, resets=c.resets, **gate_stats(gate))
             node.beat()

@@ -34,6 +34,7 @@ def listen(args: argparse.Namespace) -> int:
     from juggle.hardware.natnet.client import NatNetClient
     from juggle.hardware.natnet.settings import capture_transform, client_config
     from juggle.io.takes import write_take_npz
+    from juggle.tracking.gate import MarkerGate
 
     if not args.seconds > 0 or args.every < 1:
         raise ConfigError(f"--seconds {args.seconds:g} must be > 0 and --every {args.every} "
@@ -42,6 +43,7 @@ def listen(args: argparse.Namespace) -> int:
     n = cfg.natnet
     transform = capture_transform(cfg)
     client_cfg = client_config(cfg)
+    gate = MarkerGate.from_config(cfg)
     times, markers = [], []
     with NatNetClient(client_cfg) as client:
         info = client.connect(n.connect_timeout)
@@ -51,7 +53,7 @@ def listen(args: argparse.Namespace) -> int:
         count = 0
         while time.monotonic() < t_end:
             for f in client.poll(0.05):
-                world = f.in_world(transform)
+                world = gate.filter(f.t_exposure, f.in_world(transform))
                 times.append(f.t_exposure)
                 markers.append(world)
                 if count % args.every == 0:
@@ -59,12 +61,19 @@ def listen(args: argparse.Namespace) -> int:
                     print(f"frame {f.frame_number} t {f.timestamp:.3f} s latency "
                           f"{f.latency * 1e3:.2f} ms markers {len(world)} {pts}", flush=True)
                 count += 1
-        c = client.counts
-        print(f"{count} frames; skipped: {c.truncated} truncated, {c.malformed} malformed, "
-              f"{c.foreign} foreign", flush=True)
+        print(rejection_report(count, client.counts, gate.counts), flush=True)
     if args.save:
         import numpy as np
 
         path = write_take_npz(args.save, np.asarray(times, dtype=float), markers)
         print(f"saved {len(times)} frames to {path}")
     return 0
+
+
+def rejection_report(frames: int, c: Any, g: Any) -> str:
+    """What ``listen`` says at the end: frames delivered, datagrams skipped by reason,
+    markers the plausibility gate held back (``c``: ReceiverCounts, ``g``: GateCounts)."""
+    skipped = ", ".join(f"{v} {k}" for k, v in c.rejected.items()) or "none"
+    return (f"{frames} frames ({c.missed} missed, {c.resets} resets of the frame count); "
+            f"datagrams skipped: {skipped}; markers rejected: {g.outside} outside the volume, "
+            f"{g.jump} out of reach ({g.markers} seen)")

@@ -96,8 +96,9 @@ class NatNetConfig:
                               "multicast), else unicast.")
     group: str = setting("239.255.42.99", "NatNet's multicast group (Motive's default).")
     version: str = setting(
-        "3.0", "NatNet version to decode with until the server's SERVERINFO says its own "
-        "(the lab's captures are 3.0).",
+        "3.0", "NatNet version to decode with until the server's answer to the client's "
+        "CONNECT says its own (a SERVERINFO nobody asked for is ignored; the lab's captures "
+        "are 3.0).",
     )
     source: str = setting(
         "unlabeled", "Which markers are the balls: unlabeled (the labeled list's loose "
@@ -112,6 +113,23 @@ class NatNetConfig:
     )
     connect_timeout: float = setting(
         30.0, "The mocap process waits this long for Motive's SERVERINFO [s].", gt=0
+    )
+    max_marker_sets: int = setting(
+        64, "A frame with more marker sets is dropped before the rest is decoded (counted "
+        "oversized): bounds one frame's decode under a flood.", ge=1, le=100000,
+    )
+    max_markers: int = setting(
+        2048, "The most markers of one list (a marker set, the labeled markers, the other "
+        "markers) a frame may carry; more: dropped as oversized.", ge=1, le=100000,
+    )
+    max_rigid_bodies: int = setting(
+        128, "The most rigid bodies (also per skeleton and per asset) a frame may carry; "
+        "more: dropped as oversized.", ge=1, le=100000,
+    )
+    recv_buffer: int = setting(
+        8 << 20, "The NatNet sockets' receive buffer [bytes]: room for a burst of 64 KB "
+        "datagrams to queue without losing the frames behind it (beyond net.core.rmem_max "
+        "only as root).", ge=65536, le=1 << 30,
     )
 
     def validate(self, prefix: str) -> None:

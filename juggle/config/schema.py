@@ -229,6 +229,15 @@ class TrackingConfig:
     volume_max: tuple[float, ...] = setting(
         (5.0, 5.0, 5.0), "Upper corner of that box [m].", length=3
     )
+    max_speed: float = setting(
+        15.0, "Plausibility gate before the tracker: a marker farther than max_speed x the "
+        "time since a recent frame (+ gate_margin) from all of that frame's markers is a "
+        "jump no thrown ball makes, held back (it passes from its second frame on) [m/s].",
+        gt=0,
+    )
+    gate_margin: float = setting(
+        0.03, "Slack added to the plausibility gate's reach (noise, jitter) [m].", ge=0,
+    )
 
     def validate(self, prefix: str) -> None:
         _require_below(self.volume_min, self.volume_max, join_key(prefix, "volume_min"),

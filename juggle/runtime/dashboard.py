@@ -180,6 +180,12 @@ def render(s: Snapshot) -> Group:
         ("frame to tracker p99 [us]", _f(s.stat("tracking", "latency_us_p99"), ".0f")),
         ("plan to control p50 [us]", _f(s.stat("control", "plan_latency_us_p50"), ".0f")),
         ("frames dropped", _f(s.stat("tracking", "dropped"), ".0f")),
+        ("mocap datagrams rejected", _f(s.stat("mocap", "bad_packets"), ".0f")),
+        ("mocap markers implausible", _f(s.stat("mocap", "implausible_outside")
+                                         + s.stat("mocap", "implausible_jump"), ".0f")),
+        ("CAN frames unsolicited / malformed",
+         f"{_f(s.stat('control', 'can_unsolicited'), '.0f')} / "
+         f"{_f(s.stat('control', 'can_malformed'), '.0f')}"),
         ("records dropped (logger)", _f(s.stat("logger", "dropped"), ".0f")),
     ]
     for k, v in rows:  # Text, not str: rich would take "[ms]" for markup and drop it

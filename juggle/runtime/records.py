@@ -54,7 +54,9 @@ DECISIONS = ("none", "planned", "failed", "skipped", "late")  # late: solved, wi
 STATS: dict[str, tuple[str, ...]] = {
     "sim": ("sim_time", "lag_ms", "steps", "throws", "decided", "successes", "idle_watchdog",
             "ball_speed"),
-    "mocap": ("frames", "delivered", "truth_stale", "bad_packets"),
+    "mocap": ("frames", "delivered", "truth_stale", "bad_packets", "truncated", "malformed",
+              "foreign", "oversized", "out_of_order", "unsolicited", "no_version", "internal",
+              "missed", "resets", "implausible_outside", "implausible_jump"),
     "tracking": ("frames", "rejected", "nonfinite", "invalid_run", "dropped", "latency_us_p50",
                  "latency_us_p99", "tracks"),
     "planning": ("calls", "cold", "warm", "failed", "skipped", "solve_ms_p50", "solve_ms_p99",

@@ -50,7 +50,9 @@ def summarize(run: RunLog, cfg: Config) -> dict[str, Any]:
     return out | {
         "tracked": tracked,
         "planner": _planner(ch.get("decisions")),
-        "control": _control(ch.get("control"), cfg) | _status(ch.get("status.control")),
+        "control": _control(ch.get("control"), cfg)
+        | _status(ch.get("status.control"), "control", CONTROL_COUNTERS),
+        "mocap": _status(ch.get("status.mocap"), "mocap", MOCAP_COUNTERS),
         "channels": channels,
         "notes": run.notes(),
     }
@@ -98,14 +100,22 @@ def _planner(dec: np.ndarray | None) -> dict[str, Any]:
     }
 
 
-def _status(st: np.ndarray | None) -> dict[str, Any]:
-    """The control process's own counters, from its last sampled status record."""
+CONTROL_COUNTERS = ("overruns", "motor_clipped", "can_unsolicited", "can_malformed")
+# what the mocap process rejected (NatNet datagrams by reason; markers at the plausibility gate)
+MOCAP_COUNTERS = ("frames", "bad_packets", "truncated", "malformed", "foreign", "oversized",
+                  "out_of_order", "unsolicited", "no_version", "internal", "missed", "resets",
+                  "implausible_outside", "implausible_jump")
+
+
+def _status(st: np.ndarray | None, process: str, keys: tuple[str, ...]) -> dict[str, Any]:
+    """A process's own counters ``keys``, from its last sampled status record (a counter the
+    process does not set, e.g. the NatNet ones with the simulated cameras, is None)."""
     if st is None or not len(st):
         return {}
-    names = STATS["control"]
+    names = STATS[process]
     last = st["stats"][-1]
     out: dict[str, Any] = {}
-    for key in ("overruns", "motor_clipped", "can_unsolicited", "can_malformed"):
+    for key in keys:
         v = last[names.index(key)]
         out[key] = int(v) if math.isfinite(v) else None
     return out

@@ -5,9 +5,10 @@ step (``sim.timestep``, 1 ms by default):
 
 1. the scripted partner throws when its schedule says so and moves the balls it holds;
 2. at every mocap frame (``mocap.rate_hz``) the simulated mocap exposes the balls; delivered
-   frames go through :class:`~juggle.tracking.tracker.Tracker` with the funnel position (from
-   the arm's encoders, as on the real system), and the selected ball's touchdown prediction
-   goes to :class:`~juggle.planning.online.OnlinePlanner`;
+   frames go through the plausibility gate (:class:`~juggle.tracking.gate.MarkerGate`, as in
+   the mocap process) and :class:`~juggle.tracking.tracker.Tracker` with the funnel position
+   (from the arm's encoders, as on the real system), and the selected ball's touchdown
+   prediction goes to :class:`~juggle.planning.online.OnlinePlanner`;
 3. a new plan takes effect when its start time comes (``planner.latency`` after the
    prediction: the modelled compute time), or, with ``sim.measured_latency``, after the time the
    solve really took if that is longer (then the arm jumps to the new plan; counted as late);
@@ -46,6 +47,7 @@ from juggle.sim.scene import SceneModel
 from juggle.sim.truth import CAUSES, SUCCESS, ThrowRecord
 from juggle.sim.world import World
 from juggle.tracking.events import PhaseEvent
+from juggle.tracking.gate import MarkerGate
 from juggle.tracking.metrics import expected_streak, streaks, trial_metrics
 from juggle.tracking.phases import Phase
 from juggle.tracking.selection import Workspace
@@ -144,6 +146,7 @@ class Session:
         self.world = World(cfg, robot, settings.balls, settings.collisions, rng_partner,
                            settings.frequency, settings.throws, on_decided=self._decided)
         self.mocap = SimMocap(cfg, rng_mocap)
+        self.gate = MarkerGate.from_config(cfg)
         self.tracker = Tracker.from_config(cfg)
         self.online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
         attach_library(self.online.planner, cfg)
@@ -240,6 +243,7 @@ class Session:
 
     # ------------------------------------------------------------------ tracking, planning
     def _track(self, now: float, t_frame: float, markers: np.ndarray) -> None:
+        markers = self.gate.filter(t_frame, markers)
         out = self.tracker.step(t_frame, markers, self.world.funnel_position())
         self.events.extend(out.events)
         if self.log is not None:
@@ -299,6 +303,9 @@ class Session:
         controller = {k: v for k, v in vars(cs).items() if isinstance(v, int | float)}
         ts = self.tracker.stats
         tracker = {k: v for k, v in vars(ts).items() if isinstance(v, int)}
+        g = self.gate.counts
+        tracker |= {"gate_outside": g.outside, "gate_jump": g.jump,
+                    "gate_nonfinite": g.nonfinite}
         w = self.world
         return SessionResult(self.settings, w.records, self.events, w.time, wall, planner,
                              controller, tracker, w.partner_skipped)

@@ -23,6 +23,11 @@ def one_ball(robot):
 
 def test_a_single_ball_is_caught_and_thrown_back(one_ball):
     (rec,) = one_ball.records
+    # the plausibility gate let every simulated marker through (at most a ball back from a
+    # dropout held one frame)
+    t = one_ball.tracker
+    assert t["gate_outside"] == 0 and t["gate_nonfinite"] == 0
+    assert t["gate_jump"] <= 0.01 * t["markers"]
     assert rec.outcome == SUCCESS and rec.caught and rec.planned and not rec.collided
     # the catch happens where and when the partner aimed (the ball settles within 30 ms)
     assert rec.t_caught == pytest.approx(rec.t_target, abs=0.04)

@@ -8,8 +8,11 @@ unicast, or joined to the multicast group on ``data_port``. Frames are accepted 
 socket (NatNet 4 servers in unicast send them to the command socket's address).
 
 Nothing here blocks longer than the timeout it is given, and nothing a datagram contains can
-raise out of :meth:`NatNetClient.poll`: malformed, truncated and foreign datagrams are counted
-in :attr:`NatNetClient.counts` and skipped.
+raise out of :meth:`NatNetClient.poll`: malformed, truncated, oversized, foreign and
+unsolicited datagrams are counted in :attr:`NatNetClient.counts` and skipped. Under a flood,
+``poll(timeout)`` stops reading when its timeout has passed (it returns within the timeout
+plus one datagram's decode, which the frame limits bound); what is left stays queued in the
+socket for the next poll.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from juggle.hardware.natnet.decode import DEFAULT_LIMITS, FrameLimits
 from juggle.hardware.natnet.encode import encode_echo, encode_sender, encode_text
 from juggle.hardware.natnet.errors import ConnectTimeoutError, NatNetError
 from juggle.hardware.natnet.messages import ServerInfo
@@ -36,7 +40,7 @@ from juggle.hardware.natnet.receiver import MarkerFrame, MarkerSource, Receiver,
 CLIENT_NAME = "juggle"
 CLIENT_NATNET = Version(3, 0, 0, 0)  # the protocol version this client announces
 RECV_BYTES = 65536
-MAX_DRAIN = 512  # datagrams read per socket per poll, so that a flood cannot starve the caller
+MAX_DRAIN = 512  # datagrams read per socket per poll at most (and never past the timeout)
 
 
 @dataclass(frozen=True)
@@ -51,7 +55,10 @@ class ClientConfig:
         version: NatNet version to decode with until the server's SERVERINFO arrives (None:
             drop frames until then). source: which markers the frames carry.
         keepalive_s, ping_s: periods [s] of KEEPALIVE (unicast) and echo pings (0: never).
-        recv_buffer: the sockets' receive buffer [bytes].
+        recv_buffer: the sockets' receive buffer [bytes] (room for a flood of 64 KB frames
+            to queue without losing the frames behind it; as root it may exceed
+            net.core.rmem_max, else the kernel caps it there).
+        limits: the most one frame may carry (larger ones are dropped as ``oversized``).
     """
 
     server: str = "127.0.0.1"
@@ -64,7 +71,8 @@ class ClientConfig:
     source: MarkerSource = MarkerSource.UNLABELED
     keepalive_s: float = 1.0
     ping_s: float = 1.0
-    recv_buffer: int = 1 << 20
+    recv_buffer: int = 8 << 20
+    limits: FrameLimits = DEFAULT_LIMITS
 
 
 class NatNetClient:
@@ -81,7 +89,8 @@ class NatNetClient:
                               "for unicast)")
         self.config = config
         self.clock = clock
-        self.receiver = Receiver(config.version, config.source, server=config.server)
+        self.receiver = Receiver(config.version, config.source, server=config.server,
+                                 limits=config.limits)
         self._command: socket.socket | None = None
         self._data: socket.socket | None = None
         self._next_keepalive = self._next_ping = 0.0
@@ -145,7 +154,9 @@ class NatNetClient:
     # -- requests ----------------------------------------------------------------------------
 
     def send_connect(self) -> None:
-        """Send one CONNECT (the server answers with SERVERINFO); see :meth:`connect`."""
+        """Send one CONNECT (the server answers with SERVERINFO, which the receiver takes as
+        the answer for the next few seconds only); see :meth:`connect`."""
+        self.receiver.expect_server_info(self.clock())
         self._send(encode_sender(MessageId.CONNECT, CLIENT_NAME, CLIENT_NATNET, CLIENT_NATNET))
 
     def connect(self, timeout: float = 2.0) -> ServerInfo:
@@ -178,9 +189,11 @@ class NatNetClient:
     # -- receiving ---------------------------------------------------------------------------
 
     def poll(self, timeout: float = 0.0) -> list[MarkerFrame]:
-        """Wait up to ``timeout`` [s] for datagrams, handle every pending one; returns the
-        frames delivered, oldest first. Sends KEEPALIVE and pings when they are due."""
+        """Wait up to ``timeout`` [s] for datagrams and handle the pending ones until the
+        timeout has passed (at least one per ready socket; the rest wait for the next poll);
+        returns the frames delivered, oldest first. Sends KEEPALIVE and pings when due."""
         command, data = self._sockets()
+        deadline = self.clock() + max(0.0, timeout)
         self._periodic()
         try:
             ready, _, _ = select.select([command, data], [], [], max(0.0, timeout))
@@ -188,8 +201,11 @@ class NatNetClient:
             self.socket_errors += 1
             return []
         frames = []
+        handled = 0
         for s in ready:
             for _ in range(MAX_DRAIN):
+                if handled and self.clock() >= deadline:
+                    break
                 try:
                     payload, sender = s.recvfrom(RECV_BYTES)
                 except BlockingIOError:
@@ -197,6 +213,7 @@ class NatNetClient:
                 except OSError:  # e.g. ICMP port unreachable reported on a later read
                     self.socket_errors += 1
                     break
+                handled += 1
                 frame = self.receiver.handle(payload, self.clock(), sender)
                 if frame is not None:
                     frames.append(frame)
@@ -231,7 +248,10 @@ class NatNetClient:
 def _udp_socket(recv_buffer: int) -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    with contextlib.suppress(OSError):  # the kernel caps it (net.core.rmem_max)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, recv_buffer)
+    try:  # past net.core.rmem_max with CAP_NET_ADMIN (root)
+        s.setsockopt(socket.SOL_SOCKET, getattr(socket, "SO_RCVBUFFORCE", 33), recv_buffer)
+    except OSError:
+        with contextlib.suppress(OSError):  # the kernel caps it at net.core.rmem_max
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, recv_buffer)
     s.setblocking(False)
     return s

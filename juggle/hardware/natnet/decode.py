@@ -23,8 +23,11 @@ byte count of its section, which is checked):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from juggle.hardware.natnet.errors import oversized
 from juggle.hardware.natnet.frame import (
     LABELED_DTYPE,
     Analog,
@@ -46,45 +49,81 @@ _LABELED_2_6 = np.dtype([("id", "<i4"), ("pos", "<f4", (3,)), ("size", "<f4"),
 _LABELED_2_3 = np.dtype([("id", "<i4"), ("pos", "<f4", (3,)), ("size", "<f4")])
 
 
-def decode_frame(payload: bytes | memoryview, version: Version) -> MocapFrame:
+@dataclass(frozen=True)
+class FrameLimits:
+    """The most a frame may carry; a frame over any limit is refused (PacketError
+    ``oversized``) when its count is read, before its items are decoded, so that one frame's
+    decode is bounded (a valid 64 KB frame of 13,080 empty marker sets took 96 ms).
+
+    Attributes: marker_sets, markers (per list: each marker set, the other markers, the
+    labeled markers), rigid_bodies (per list: rigid bodies, skeletons' bones, assets' bodies),
+    skeletons, assets, analog (force plates and devices together).
+    """
+
+    marker_sets: int = 64
+    markers: int = 2048
+    rigid_bodies: int = 128
+    skeletons: int = 16
+    assets: int = 16
+    analog: int = 16
+
+    def check(self, n: int, limit: int, what: str) -> None:
+        if n > limit:
+            raise oversized(f"frame: {n} {what}, more than the {limit} allowed")
+
+
+DEFAULT_LIMITS = FrameLimits()
+
+
+def decode_frame(payload: bytes | memoryview, version: Version,
+                 limits: FrameLimits = DEFAULT_LIMITS) -> MocapFrame:
     """The frame in a FRAMEOFDATA payload (after the 4-byte header), decoded as ``version``
-    streams it; PacketError if it is truncated or inconsistent."""
+    streams it; PacketError if it is truncated, inconsistent or over ``limits``."""
     r = Reader(payload, what="frame")
+    lim = limits
     sized = version >= (4, 1)
     frame_number = r.int32("frame number")
     sec = _section(r, 5, "marker sets", sized)
-    marker_sets = tuple(_marker_set(sec.r) for _ in range(sec.n))
+    lim.check(sec.n, lim.marker_sets, "marker sets")
+    marker_sets = tuple(_marker_set(sec.r, lim) for _ in range(sec.n))
     sec.finish()
     sec = _section(r, 12, "other markers", sized)
+    lim.check(sec.n, lim.markers, "other markers")
     other = sec.r.floats(3 * sec.n, "other markers").reshape(-1, 3)
     sec.finish()
     sec = _section(r, 32, "rigid bodies", sized)
-    rigid_bodies = tuple(_rigid_body(sec.r, version) for _ in range(sec.n))
+    lim.check(sec.n, lim.rigid_bodies, "rigid bodies")
+    rigid_bodies = tuple(_rigid_body(sec.r, version, lim) for _ in range(sec.n))
     sec.finish()
     skeletons: tuple[Skeleton, ...] = ()
     if version >= (2, 1):
         sec = _section(r, 8, "skeletons", sized)
-        skeletons = tuple(_skeleton(sec.r, version) for _ in range(sec.n))
+        lim.check(sec.n, lim.skeletons, "skeletons")
+        skeletons = tuple(_skeleton(sec.r, version, lim) for _ in range(sec.n))
         sec.finish()
     assets: tuple[Asset, ...] = ()
     if sized:
         sec = _section(r, 12, "assets", sized)
-        assets = tuple(_asset(sec.r) for _ in range(sec.n))
+        lim.check(sec.n, lim.assets, "assets")
+        assets = tuple(_asset(sec.r, lim) for _ in range(sec.n))
         sec.finish()
     labeled = np.zeros(0, dtype=LABELED_DTYPE)
     if version >= (2, 3):
         dtype = _labeled_dtype(version)
         sec = _section(r, dtype.itemsize, "labeled markers", sized)
+        lim.check(sec.n, lim.markers, "labeled markers")
         labeled = _as_labeled(sec.r.records(dtype, sec.n, "labeled markers"))
         sec.finish()
     force_plates: tuple[Analog, ...] = ()
     if version >= (2, 9):
         sec = _section(r, 8, "force plates", sized)
+        lim.check(sec.n, lim.analog, "force plates")
         force_plates = tuple(_analog(sec.r, "force plate") for _ in range(sec.n))
         sec.finish()
     devices: tuple[Analog, ...] = ()
     if version >= (2, 11):
         sec = _section(r, 8, "devices", sized)
+        lim.check(sec.n, lim.analog, "devices")
         devices = tuple(_analog(sec.r, "device") for _ in range(sec.n))
         sec.finish()
     timing = _timing(r, version)
@@ -123,18 +162,20 @@ def _section(r: Reader, min_item: int, name: str, sized: bool) -> _Section:
     return _Section(r.window(size, name), n, name)
 
 
-def _marker_set(r: Reader) -> MarkerSet:
+def _marker_set(r: Reader, lim: FrameLimits) -> MarkerSet:
     name = r.cstring("marker set name", limit=256)
     n = r.count(12, f"markers of set {name!r}")
+    lim.check(n, lim.markers, f"markers in set {name!r}")
     return MarkerSet(name, r.floats(3 * n, "marker positions").reshape(-1, 3))
 
 
-def _rigid_body(r: Reader, version: Version) -> RigidBody:
+def _rigid_body(r: Reader, version: Version, lim: FrameLimits) -> RigidBody:
     rb_id = r.int32("rigid body id")
     pose = r.floats(7, "rigid body pose")
     markers = _EMPTY3
     if version < (3, 0):
         n = r.count(12, "rigid body markers")
+        lim.check(n, lim.markers, "markers of a rigid body")
         markers = r.floats(3 * n, "rigid body markers").reshape(-1, 3)
         if version >= (2, 0):
             r.need(8 * n, "rigid body marker ids and sizes")
@@ -143,19 +184,22 @@ def _rigid_body(r: Reader, version: Version) -> RigidBody:
     return RigidBody(rb_id, pose[:3], pose[3:], error, valid, markers)
 
 
-def _skeleton(r: Reader, version: Version) -> Skeleton:
+def _skeleton(r: Reader, version: Version, lim: FrameLimits) -> Skeleton:
     sk_id = r.int32("skeleton id")
     n = r.count(32, "skeleton bones")
-    return Skeleton(sk_id, tuple(_rigid_body(r, version) for _ in range(n)))
+    lim.check(n, lim.rigid_bodies, "bones of a skeleton")
+    return Skeleton(sk_id, tuple(_rigid_body(r, version, lim) for _ in range(n)))
 
 
-def _asset(r: Reader) -> Asset:
+def _asset(r: Reader, lim: FrameLimits) -> Asset:
     asset_id = r.int32("asset id")
     n = r.count(_ASSET_RB_DTYPE.itemsize, "asset rigid bodies")
+    lim.check(n, lim.rigid_bodies, "rigid bodies of an asset")
     rbs = r.records(_ASSET_RB_DTYPE, n, "asset rigid bodies")
     bodies = tuple(RigidBody(int(b["id"]), b["pos"].astype(float), b["quat"].astype(float),
                              float(b["error"]), bool(b["params"] & 1), _EMPTY3) for b in rbs)
     m = r.count(LABELED_DTYPE.itemsize, "asset markers")
+    lim.check(m, lim.markers, "markers of an asset")
     return Asset(asset_id, bodies, r.records(LABELED_DTYPE, m, "asset markers"))
 
 

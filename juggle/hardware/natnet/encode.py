@@ -8,6 +8,7 @@ as float32, so a round trip is exact only for float32 values.
 
 from __future__ import annotations
 
+import dataclasses
 import socket
 import struct
 
@@ -20,6 +21,7 @@ from juggle.hardware.natnet.frame import (
     Analog,
     Asset,
     FrameTiming,
+    MarkerSet,
     MocapFrame,
     RigidBody,
 )
@@ -78,6 +80,17 @@ def marker_frame(frame_number: int, markers: np.ndarray, timestamp: float,
     timing = FrameTiming(0, 0, float(timestamp), mid, received, transmit, None, None, 0)
     return MocapFrame(frame_number, (), m.astype(np.float32).astype(float), (), (), (),
                       labeled, (), (), timing)
+
+
+def marker_set_flood(frame_number: int, size: int = 65_400,
+                     version: Version = NATNET_3) -> bytes:
+    """A valid FRAMEOFDATA of about ``size`` bytes that is nothing but empty, unnamed marker
+    sets (5 bytes each: 13,080 in 64 KB), the cheapest frame to send and, without frame
+    limits, the dearest to decode; for flood tests and ``tools/bench.py natnet_flood``."""
+    empty = MarkerSet("", np.zeros((0, 3)))
+    n = max(0, (size - 64) // 5)
+    base = marker_frame(frame_number, np.zeros((0, 3)), 0.0)
+    return encode_frame(dataclasses.replace(base, marker_sets=(empty,) * n), version)
 
 
 def encode_server_info(info: ServerInfo) -> bytes:

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from juggle.errors import JuggleError
 
-PACKET_ERROR_KINDS = ("truncated", "malformed", "foreign", "no_version")
+PACKET_ERROR_KINDS = ("truncated", "malformed", "foreign", "no_version", "oversized",
+                      "unsolicited")
 
 
 class NatNetError(JuggleError):
@@ -31,7 +32,10 @@ class ConnectTimeoutError(NatNetError, TimeoutError):
 class PacketError(NatNetError):
     """A malformed datagram; ``kind`` is one of :data:`PACKET_ERROR_KINDS`: ``truncated``
     (shorter than its header or its counts say), ``malformed`` (inconsistent), ``foreign``
-    (not a NatNet message id), ``no_version`` (a frame before the NatNet version is known)."""
+    (not a NatNet message id), ``no_version`` (a frame before the NatNet version is known),
+    ``oversized`` (more marker sets, markers or rigid bodies than :class:`~juggle.hardware.
+    natnet.decode.FrameLimits` allow: refused before the rest is decoded), ``unsolicited`` (a
+    SERVERINFO that answers no CONNECT of this client)."""
 
     def __init__(self, kind: str, message: str) -> None:
         super().__init__(message)
@@ -44,3 +48,7 @@ def truncated(message: str) -> PacketError:
 
 def malformed(message: str) -> PacketError:
     return PacketError("malformed", message)
+
+
+def oversized(message: str) -> PacketError:
+    return PacketError("oversized", message)

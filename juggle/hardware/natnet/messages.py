@@ -18,7 +18,7 @@ import socket
 import struct
 from dataclasses import dataclass
 
-from juggle.hardware.natnet.decode import decode_frame
+from juggle.hardware.natnet.decode import DEFAULT_LIMITS, FrameLimits, decode_frame
 from juggle.hardware.natnet.frame import MocapFrame
 from juggle.hardware.natnet.modeldef import ModelDefinitions, decode_modeldef
 from juggle.hardware.natnet.protocol import MessageId, PacketError, Version, split_message
@@ -97,16 +97,18 @@ class Response:
 Message = ServerInfo | Sender | Echo | Text | Response | MocapFrame | ModelDefinitions
 
 
-def decode_message(data: bytes | memoryview, version: Version | None) -> Message:
+def decode_message(data: bytes | memoryview, version: Version | None,
+                   limits: FrameLimits = DEFAULT_LIMITS) -> Message:
     """Any NatNet message. Frames and model definitions need the stream's ``version``
-    (PacketError "no_version" without one: the bytes cannot be read); the rest do not."""
+    (PacketError "no_version" without one: the bytes cannot be read); the rest do not.
+    Frames over ``limits`` are refused (PacketError "oversized")."""
     mid, payload = split_message(data)
     m = MessageId(mid)
     if m in (MessageId.FRAMEOFDATA, MessageId.MODELDEF):
         if version is None:
             raise PacketError("no_version", f"{m.name} before the NatNet version is known")
         if m == MessageId.FRAMEOFDATA:
-            return decode_frame(payload, version)
+            return decode_frame(payload, version, limits)
         return decode_modeldef(payload, version)
     if m == MessageId.SERVERINFO:
         return decode_server_info(payload)

@@ -4,6 +4,13 @@
 frequency from SERVERINFO, or a configured version; the latest model definitions; clock
 synchronisation from echo replies) and counts every datagram it drops, by reason. It does no
 I/O, so tests feed it captured or mutated packets directly.
+
+What a datagram cannot do: switch the NatNet version unasked (a SERVERINFO is taken only as
+the answer to this client's own CONNECT, see :meth:`Receiver.expect_server_info`, or as the
+first one of a receiver that has no version yet; any other is counted ``unsolicited``), make
+one frame's decode unbounded (:class:`~juggle.hardware.natnet.decode.FrameLimits`, counted
+``oversized``), or turn a corrupt frame number into millions of missed frames (a jump no
+stream can make in the time since the last frame is a ``reset``).
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from juggle.hardware.natnet.decode import DEFAULT_LIMITS, FrameLimits
 from juggle.hardware.natnet.frame import FRAME_MODELS_CHANGED, MocapFrame
 from juggle.hardware.natnet.messages import (
     Echo,
@@ -31,6 +39,13 @@ from juggle.hardware.natnet.protocol import PacketError, Version
 # delivered. Small, so that one corrupt frame number ahead costs at most this many frames.
 REORDER_WINDOW = 16
 ECHO_WINDOW = 16  # clock synchronisation keeps the fastest of the last 16 echo round trips
+# A frame number further ahead than a stream of MAX_FRAME_RATE_HZ could have counted in the
+# time since the last frame (plus FRAME_GAP_SLACK) is a reset of the count, or corrupt: it is
+# delivered and counted as a reset, its gap not as missed frames. 1000 Hz: the fastest
+# OptiTrack cameras (Prime 13W/x 13 at full frame, per OptiTrack's camera specifications).
+MAX_FRAME_RATE_HZ = 1000.0
+FRAME_GAP_SLACK = 64
+SERVERINFO_WINDOW = 2.0  # [s] after a CONNECT in which a SERVERINFO is taken as its answer
 
 
 class MarkerSource(enum.StrEnum):
@@ -79,10 +94,14 @@ class ReceiverCounts:
     ``truncated`` (shorter than their header or a count says), ``malformed`` (inconsistent
     content), ``foreign`` (not NatNet, or not from the server), ``no_version`` (frames before
     the NatNet version was known), ``out_of_order`` (at most REORDER_WINDOW numbers behind
-    the last frame delivered, or equal to it).
+    the last frame delivered, or equal to it), ``oversized`` (frames over the receiver's
+    :class:`~juggle.hardware.natnet.decode.FrameLimits`), ``unsolicited`` (a SERVERINFO that
+    answers no CONNECT of this client: ignored, the version stays).
     ``internal``: datagrams that raised an unexpected exception in the decoder (a bug to
     report; they are skipped too). ``missed``: frame numbers skipped between delivered frames.
-    ``other``: non-frame messages handled."""
+    ``resets``: delivered frames whose number jumped back (a restarted count) or further ahead
+    than the stream can have counted since the last frame (see MAX_FRAME_RATE_HZ); their gaps
+    are not missed frames. ``other``: non-frame messages handled."""
 
     datagrams: int = 0
     frames: int = 0
@@ -91,29 +110,43 @@ class ReceiverCounts:
     foreign: int = 0
     no_version: int = 0
     out_of_order: int = 0
+    oversized: int = 0
+    unsolicited: int = 0
     internal: int = 0
     missed: int = 0
+    resets: int = 0
     other: int = 0
 
     @property
     def dropped(self) -> int:
+        """Datagrams skipped, for any reason."""
         return self.truncated + self.malformed + self.foreign + self.no_version + \
-            self.out_of_order + self.internal
+            self.out_of_order + self.oversized + self.unsolicited + self.internal
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        """The skipped datagrams by reason (the non-zero ones), for status lines."""
+        names = ("truncated", "malformed", "foreign", "no_version", "out_of_order",
+                 "oversized", "unsolicited", "internal")
+        return {k: v for k in names if (v := getattr(self, k))}
 
 
 class Receiver:
     """Decodes datagrams into :class:`MarkerFrame` values.
 
     Args:
-        version: the NatNet version to decode frames with until a SERVERINFO says otherwise
-            (None: drop frames until one arrives). source: which markers to deliver.
+        version: the NatNet version to decode frames with until the answer to a CONNECT says
+            otherwise (None: drop frames until a SERVERINFO arrives; the first one is taken).
+        source: which markers to deliver.
         server: accept datagrams only from this IPv4 address (None: from anyone).
+        limits: the most one frame may carry (frames over it are dropped, ``oversized``).
     """
 
     def __init__(self, version: Version | None = None,
                  source: MarkerSource = MarkerSource.UNLABELED,
-                 server: str | None = None) -> None:
+                 server: str | None = None, limits: FrameLimits = DEFAULT_LIMITS) -> None:
         self.version = version
+        self.limits = limits
         self.source = MarkerSource(source)
         self.server = server
         self.server_info: ServerInfo | None = None
@@ -123,6 +156,10 @@ class Receiver:
         self.last_error = ""
         self._counts = {f.name: 0 for f in fields(ReceiverCounts)}
         self._last_frame: int | None = None
+        self._last_frame_t = 0.0
+        # a SERVERINFO is taken until this local time [s]; a receiver without a version
+        # takes the first one whenever it comes
+        self._expect_info_until = math.inf if version is None else -math.inf
         self._echoes: collections.deque = collections.deque(maxlen=ECHO_WINDOW)
 
     @property
@@ -134,6 +171,11 @@ class Receiver:
         info = self.server_info
         return float(info.clock_hz) if info is not None and info.clock_hz else None
 
+    def expect_server_info(self, now: float, window: float = SERVERINFO_WINDOW) -> None:
+        """A CONNECT was sent at local time ``now`` [s]: take a SERVERINFO (and the NatNet
+        version it names) that arrives within ``window`` [s]; the first one ends the wait."""
+        self._expect_info_until = now + window
+
     def handle(self, data: bytes | memoryview, t_received: float,
                sender: tuple[str, int] | None = None) -> MarkerFrame | None:
         """Handle one datagram received at ``t_received`` [s] from ``sender``; returns the
@@ -144,9 +186,12 @@ class Receiver:
             if self.server is not None and sender is not None and sender[0] != self.server:
                 raise PacketError("foreign", f"datagram from {sender[0]}, not the server "
                                   f"{self.server}")
-            msg = decode_message(data, self.version)
+            msg = decode_message(data, self.version, self.limits)
             if isinstance(msg, MocapFrame):
                 return self._frame(msg, t_received)
+            if isinstance(msg, ServerInfo) and not t_received <= self._expect_info_until:
+                raise PacketError("unsolicited", f"SERVERINFO (NatNet {msg.natnet_version}) "
+                                  "that answers no CONNECT: ignored")
             c["other"] += 1
             self._message(msg, t_received)
         except PacketError as exc:
@@ -161,6 +206,7 @@ class Receiver:
         if isinstance(msg, ServerInfo):
             self.server_info = msg
             self.version = msg.natnet_version
+            self._expect_info_until = -math.inf
         elif isinstance(msg, ModelDefinitions):
             self.model_definitions = msg
             self.models_changed = False
@@ -179,9 +225,15 @@ class Receiver:
             c["out_of_order"] += 1
             self.last_error = f"frame {n} after frame {last}"
             return None
-        if last is not None and n > last:
-            c["missed"] += n - last - 1
-        self._last_frame = n
+        if last is not None:
+            gap = n - last - 1
+            reachable = (t_received - self._last_frame_t) * MAX_FRAME_RATE_HZ + FRAME_GAP_SLACK
+            if n < last or not gap <= reachable:  # a restarted or corrupt count
+                c["resets"] += 1
+                self.last_error = f"frame number {n} after {last}: a reset of the count"
+            else:
+                c["missed"] += gap
+        self._last_frame, self._last_frame_t = n, t_received
         c["frames"] += 1
         if frame.timing.params & FRAME_MODELS_CHANGED:
             self.models_changed = True

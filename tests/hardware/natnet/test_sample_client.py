@@ -29,9 +29,16 @@ def printed():
 @pytest.fixture(scope="module")
 def decoded(traffic):
     """The whole capture through one receiver, as the client would see it (the server info
-    comes first and gives the version and the clock)."""
+    comes first and gives the version and the clock). The sample client asked twice, a
+    DISCOVERY and then a CONNECT: as the client does when it sends one, the replay expects
+    the SERVERINFO that answers it."""
     rx = Receiver(source=MarkerSource.OTHER)
-    frames = [f for d in traffic if (f := rx.handle(d.payload, d.t, d.src)) is not None]
+    frames = []
+    for d in traffic:
+        if d.payload[:2] in (b"\x00\x00", b"\x0e\x00"):  # CONNECT, DISCOVERY
+            rx.expect_server_info(d.t)
+        if (f := rx.handle(d.payload, d.t, d.src)) is not None:
+            frames.append(f)
     return rx, {f.frame_number: f for f in frames}
 
 
