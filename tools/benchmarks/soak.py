@@ -86,6 +86,14 @@ def _names(run_dir: Path, root: int) -> dict[int, str]:
     return names
 
 
+def _helper_name(pid: int) -> str:
+    try:
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        cmd = ""
+    return "resource_tracker" if "resource_tracker" in cmd else f"pid{pid}"
+
+
 def _records_lost(run_dir: Path) -> tuple[int, int]:
     """(sequence numbers missing from the logged rings, the logger's last 'dropped')."""
     from juggle.runtime.logfiles import load_run
@@ -113,6 +121,7 @@ def run() -> dict[str, float]:
                                 text=True)
         first: dict[int, float] = {}
         last: dict[int, float] = {}
+        helpers: dict[int, str] = {}
         samples = 0
         while proc.poll() is None:
             time.sleep(SAMPLE_S)
@@ -121,8 +130,9 @@ def run() -> dict[str, float]:
                 mb = _rss_mb(pid)
                 if mb is None:
                     continue
-                if now >= START_S:
-                    first.setdefault(pid, mb)
+                if now >= START_S and pid not in first:
+                    first[pid] = mb
+                    helpers[pid] = _helper_name(pid)
                 last[pid] = mb
             samples += 1
         out = proc.stdout.read() if proc.stdout is not None else ""
@@ -134,8 +144,8 @@ def run() -> dict[str, float]:
         names = _names(run_dir, proc.pid)
         figures: dict[str, float] = {}
         growth: dict[str, float] = {}
-        for pid in first:  # helper processes (e.g. a multiprocessing tracker) by pid
-            name = names.get(pid, f"pid{pid}")
+        for pid in first:  # helpers (multiprocessing's resource tracker) by their command
+            name = names.get(pid) or helpers[pid]
             growth[name] = last[pid] - first[pid]
             figures[f"rss_start_mb_{name}"] = first[pid]
             figures[f"rss_end_mb_{name}"] = last[pid]
