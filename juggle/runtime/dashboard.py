@@ -121,6 +121,20 @@ def _f(x: float, fmt: str = ".1f") -> str:
     return "-" if not math.isfinite(x) else format(x, fmt)
 
 
+MOCAP_REASONS = ("truncated", "malformed", "foreign", "oversized", "out_of_order",
+                 "unsolicited", "no_version", "internal")
+
+
+def _rejected(s: Snapshot) -> str:
+    """The mocap process's rejected datagrams: the total and the non-zero reasons."""
+    total = s.stat("mocap", "bad_packets")
+    if not math.isfinite(total):
+        return "-"
+    parts = [f"{k} {s.stat('mocap', k):.0f}" for k in MOCAP_REASONS
+             if math.isfinite(s.stat("mocap", k)) and s.stat("mocap", k) > 0]
+    return f"{total:.0f}" + (f" ({', '.join(parts)})" if parts else "")
+
+
 def _trial(s: Snapshot) -> str:
     """The ground truth's throws, caught, returned and streaks; in the lab (no ground truth)
     the tracked balls and the selected one."""
@@ -180,7 +194,7 @@ def render(s: Snapshot) -> Group:
         ("frame to tracker p99 [us]", _f(s.stat("tracking", "latency_us_p99"), ".0f")),
         ("plan to control p50 [us]", _f(s.stat("control", "plan_latency_us_p50"), ".0f")),
         ("frames dropped", _f(s.stat("tracking", "dropped"), ".0f")),
-        ("mocap datagrams rejected", _f(s.stat("mocap", "bad_packets"), ".0f")),
+        ("mocap datagrams rejected", _rejected(s)),
         ("mocap markers implausible", _f(s.stat("mocap", "implausible_outside")
                                          + s.stat("mocap", "implausible_jump"), ".0f")),
         ("CAN frames unsolicited / malformed",

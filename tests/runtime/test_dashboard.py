@@ -250,3 +250,18 @@ def test_snapshot_taker_without_balls_or_selection():
     balls["selected"] = -1
     sup.balls = _Reader(balls[0])
     assert SnapshotTaker().take(sup).selected is None
+
+
+def test_render_shows_what_the_mocap_process_and_the_can_driver_rejected():
+    procs = list(snapshot().processes)
+    procs[1] = view("mocap", stats={"bad_packets": 5.0, "oversized": 3.0, "unsolicited": 2.0,
+                                    "foreign": 0.0, "implausible_outside": 4.0,
+                                    "implausible_jump": 1.0})
+    procs[4] = view("control", stats={"can_unsolicited": 7.0, "can_malformed": 1.0})
+    out = text_of(render(snapshot(processes=tuple(procs))))
+    assert "mocap datagrams rejected" in out and "5 (oversized 3, unsolicited 2)" in out
+    row = {ln.split("│")[1].strip(): ln.split("│")[2].strip() for ln in out.splitlines()
+           if ln.count("│") >= 3}
+    assert row["mocap markers implausible"] == "5"
+    assert row["CAN frames unsolicited / malformed"] == "7 / 1"
+    assert "foreign" not in out  # reasons with nothing to say are left out

@@ -275,6 +275,9 @@ def test_a_sil_session_catches_and_throws_balls(tmp_path):
     assert "fault" not in kinds and "safe_stop" in kinds  # ended by the requested safe stop
     frames = run.channels["frames"]
     assert len(frames) > 100 * 20  # the NatNet stream at mocap.rate_hz reached the tracker
+    mocap = run.summary["mocap"]  # the mocap process's counters: a clean stream, all of it
+    assert mocap["frames"] > 100 * 20 and mocap["bad_packets"] == 0 and mocap["resets"] == 0
+    assert mocap["implausible_outside"] == 0 and mocap["unsolicited"] == 0
 
 
 def test_sil_kill_9_of_control_leaves_the_emulator_heartbeat_to_idle_the_arm(tmp_path):
