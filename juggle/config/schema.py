@@ -214,6 +214,11 @@ class TrackingConfig:
         "parabola faster than this has been thrown, even inside the partner region [m/s].",
         gt=0,
     )
+    min_return_time: float = setting(
+        0.25, "A ball thrown toward the robot counts as back in the partner's hand uncaught "
+        "only after this long in flight [s]; sooner, the release test fired in the throw's "
+        "windup (the hand still carries the ball on) and the ball is still leaving.", ge=0,
+    )
     release_samples: int = setting(
         5, "Measurements that must follow the parabola to detect a release.", ge=3, le=20,
     )

@@ -9,8 +9,10 @@ The project's take file is an ``.npz`` with ``format = "juggle-take-1"``, ``t`` 
 Motive CSV exports (format 1.2x): line 1 is metadata (``Format Version,...,Length Units,Meters,
 ...``), then header rows ``Type``, ``Name``, ``ID``, a row of ``Position``/``Rotation`` and the
 column row ``Frame,Time (Seconds),X,Y,Z,...``, then one row per frame with empty cells where a
-marker is not seen. Every ``Marker`` position column triple is read as an unlabeled point.
-Motive's default is Y up; :func:`read_take` converts to the z-up world with ``up_axis``, then
+marker is not seen. Every ``Marker`` position column triple is read as an unlabeled point; a
+``Rigid Body`` named ``funnel`` (markers on the robot's funnel, streamed as a rigid body) is
+read as the funnel position, which the tracker needs to see robot catches. Motive's default is
+Y up; :func:`read_take` converts to the z-up world with ``up_axis``, then
 applies a yaw and an offset.
 """
 
@@ -67,6 +69,9 @@ def world_transform(up_axis: str = "z", yaw_deg: float = 0.0,
     return t
 
 
+FUNNEL_BODY = "funnel"  # the rigid body of a Motive export that is the robot's funnel
+
+
 def read_take(path: str | Path, up_axis: str | None = None, yaw_deg: float = 0.0,
               offset: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Take:
     """Read a Motive CSV export (``.csv``, default up axis y) or a take file (``.npz``, z)."""
@@ -87,7 +92,8 @@ def read_take(path: str | Path, up_axis: str | None = None, yaw_deg: float = 0.0
         return take
     r, d = tf[:3, :3], tf[:3, 3]
     markers = tuple(m @ r.T + d for m in take.markers)
-    return Take(take.t, markers, take.funnel, take.source)
+    funnel = None if take.funnel is None else take.funnel @ r.T + d
+    return Take(take.t, markers, funnel, take.source)
 
 
 def read_motive_csv(path: Path) -> Take:
@@ -123,17 +129,24 @@ def read_motive_csv(path: Path) -> Take:
         raise TakeError(f"{path}: no header (expected rows Type, Name, ID, Position and "
                         "'Frame,Time (Seconds),X,Y,Z,...')")
     types = header["Type"]
+    names = header.get("Name", [])
     triples = []
+    funnel_at = None
     j = 2
     while j + 2 < len(columns):
-        is_marker = j < len(types) and types[j] == "Marker" and j < len(kinds) and (
-            kinds[j] == "Position")
-        if is_marker and columns[j:j + 3] == ["X", "Y", "Z"]:
+        position = j < len(kinds) and kinds[j] == "Position" and columns[j:j + 3] == [
+            "X", "Y", "Z"]
+        kind = types[j] if j < len(types) else ""
+        if position and kind == "Marker":
             triples.append(j)
+            j += 3
+        elif position and kind == "Rigid Body" and j < len(names) and \
+                names[j] == FUNNEL_BODY and funnel_at is None:
+            funnel_at = j
             j += 3
         else:
             j += 1
-    times, markers = [], []
+    times, markers, funnel = [], [], []
     width = len(columns)
     for i in range(first_data, len(rows)):
         row = rows[i]
@@ -159,7 +172,64 @@ def read_motive_csv(path: Path) -> Take:
                                 "number") from None
         times.append(t)
         markers.append(np.array(pts, dtype=float).reshape(-1, 3) * scale)
-    return Take(np.array(times, dtype=float), tuple(markers), None, str(path))
+        if funnel_at is not None:
+            cells = row[funnel_at:funnel_at + 3]
+            try:
+                funnel.append([float(c) * scale for c in cells])
+            except ValueError:  # not tracked in this frame
+                funnel.append([np.nan] * 3)
+    f = np.array(funnel, dtype=float).reshape(-1, 3) if funnel_at is not None else None
+    return Take(np.array(times, dtype=float), tuple(markers), f, str(path))
+
+
+def write_motive_csv(path: str | Path, t: np.ndarray, markers: dict[str, np.ndarray],
+                     funnel: np.ndarray | None = None, take_name: str = "take") -> Path:
+    """Write a Motive 1.23 CSV export (meters, Y up, as Motive's default) of world-frame
+    (z up) data: ``markers`` name -> (F, 3) [m] with NaN where the marker is not seen (one
+    column triple each, as Motive exports unlabeled markers), ``funnel`` (F, 3) [m] as the
+    rigid body ``funnel`` (orientation identity). :func:`read_take` reads it back."""
+    p = Path(path)
+    to_yup = np.linalg.inv(_Y_UP)
+    rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 100.0
+    names = list(markers)
+    head_type, head_name, head_id, head_kind, cols = ["", "Type"], ["", "Name"], ["", "ID"], \
+        ["", ""], ["Frame", "Time (Seconds)"]
+    if funnel is not None:
+        head_type += ["Rigid Body"] * 7
+        head_name += [FUNNEL_BODY] * 7
+        head_id += ["1"] * 7
+        head_kind += ["Rotation"] * 4 + ["Position"] * 3
+        cols += ["X", "Y", "Z", "W", "X", "Y", "Z"]
+    for k, n in enumerate(names):
+        head_type += ["Marker"] * 3
+        head_name += [n] * 3
+        head_id += [f"1:{k + 1}"] * 3
+        head_kind += ["Position"] * 3
+        cols += ["X", "Y", "Z"]
+    cap = [to_yup @ np.asarray(markers[n], dtype=float).T for n in names]
+    fun = None if funnel is None else to_yup @ np.asarray(funnel, dtype=float).T
+    try:
+        with p.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["Format Version", "1.23", "Take Name", take_name, "Capture Frame Rate",
+                        f"{rate:.6f}", "Export Frame Rate", f"{rate:.6f}", "Length Units",
+                        "Meters", "Coordinate Space", "Global"])
+            w.writerow([])
+            for row in (head_type, head_name, head_id, head_kind, cols):
+                w.writerow(row)
+            for i, ti in enumerate(t):
+                row = [str(i), f"{ti:.6f}"]
+                if fun is not None:
+                    ok = np.isfinite(fun[:, i]).all()
+                    row += ["0", "0", "0", "1"] if ok else [""] * 4
+                    row += [f"{v:.6f}" for v in fun[:, i]] if ok else [""] * 3
+                for c in cap:
+                    v = c[:, i]
+                    row += [f"{x:.6f}" for x in v] if np.isfinite(v).all() else ["", "", ""]
+                w.writerow(row)
+    except OSError as exc:
+        raise TakeError(f"{p}: cannot write: {exc}") from None
+    return p
 
 
 def _is_float(text: str) -> bool:

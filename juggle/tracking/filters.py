@@ -71,6 +71,14 @@ class BallFilter:
         self.anchor = list(self.p)
         self.anchor_var = list(self.p00)
 
+    def settle(self) -> None:
+        """End a landing in the hand: carry on from the last measured estimate (the
+        anchor). For a ball that the flying hypothesis would carry out of the hand while no
+        marker is seen (the hand hides a ball it caught)."""
+        if self.landing:
+            self.p, self.p00 = list(self.anchor), list(self.anchor_var)
+            self.set_carry()
+
     def predict(self, dt: float, carry_q: float, flight_q: float,
                 shift: Vec3 | None = None) -> None:
         """Advance by ``dt`` [s]; ``shift`` (3,) [m] moves a carried ball with its carrier."""

@@ -10,6 +10,7 @@ share them.
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TypeAlias
@@ -45,6 +46,9 @@ class PhaseGeometry:
         robot_hysteresis: it lets go only beyond robot_radius + this.
         floor_z: below this the ball has fallen. min_speed: a new track slower than this and
         outside both holds lies on something: out of play.
+        min_return_time: [s] a ball thrown toward the robot is back in the partner's hand
+        uncaught only after this long in flight: sooner, the release was seen during the
+        throw's windup (the hand still carries the ball on), not a ball that came back.
     """
 
     partner_min: np.ndarray
@@ -54,6 +58,7 @@ class PhaseGeometry:
     robot_hysteresis: float
     floor_z: float
     min_speed: float
+    min_return_time: float = 0.25
 
     @property
     def partner_centre(self) -> np.ndarray:
@@ -98,9 +103,9 @@ def initial_phase(p: np.ndarray, v: np.ndarray, funnel: np.ndarray | None,
 
 
 def next_phase(phase: Phase, p: Vec3, v: Vec3, funnel: Vec3 | None,
-               geo: PhaseGeometry) -> Phase:
+               geo: PhaseGeometry, in_phase: float = math.inf) -> Phase:
     """The phase after observing the ball at filtered position ``p`` (3,) [m] and velocity
-    ``v`` (3,) [m/s]."""
+    ``v`` (3,) [m/s], ``in_phase`` [s] after it entered ``phase``."""
     if phase is Phase.FELL_TO_GROUND:
         if p[2] >= geo.floor_z and geo.in_partner(p):
             return Phase.HELD_BY_HUMAN  # picked up again
@@ -112,7 +117,7 @@ def next_phase(phase: Phase, p: Vec3, v: Vec3, funnel: Vec3 | None,
     if phase is Phase.FLIGHT_TO_ROBOT:
         if geo.near_robot(p, funnel):
             return Phase.HELD_BY_ROBOT
-        if geo.in_partner(p):
+        if geo.in_partner(p) and in_phase >= geo.min_return_time:
             c = geo.partner_centre
             if float(v[0]) * (float(c[0]) - float(p[0])) + float(v[1]) * (
                     float(c[1]) - float(p[1])) > 0.0:

@@ -38,7 +38,7 @@ _HISTORY = 20  # recent measurements kept per ball, to start a flight from its r
 _MAX_SPEED = 15.0  # [m/s] fastest plausible ball, bounds how far a tentative track may jump
 _UNMATCHED = 1e9  # assignment cost of a pair outside the gate
 _REACQUIRE = 0.25  # [m] a lost ball takes a new persistent marker this close to its prediction
-_MIN_FLIGHT_STD_V = 0.3  # [m/s] least velocity uncertainty of a flight started from few samples
+_MIN_FLIGHT_STD_V = 1.0  # [m/s] least velocity uncertainty of a flight started from few samples
 _BOUNCE_TIME = 0.15  # [s] a ball that leaves the funnel sooner after the catch bounced out
 
 
@@ -73,6 +73,7 @@ class TrackerSettings:
             partner_max=np.array(cfg.partner.region_max),
             partner_margin=tr.partner_margin, robot_radius=tr.robot_radius,
             robot_hysteresis=tr.robot_hysteresis, floor_z=tr.floor_z, min_speed=tr.min_speed,
+            min_return_time=tr.min_return_time,
         )
         return cls(
             geometry=geo, meas_std=np.array(cfg.mocap.noise_std), plane_z=cfg.catch.plane_z,
@@ -173,7 +174,10 @@ class Tracker:
         geo = self.settings.geometry
         for track in self._tracks:
             f = track.filter
-            new = next_phase(track.phase, f.p, f.v, funl, geo)
+            if f.landing and track.last_seen < t and track.phase is Phase.HELD_BY_HUMAN and \
+                    not geo.in_partner(f.p, geo.partner_margin):
+                f.settle()  # unseen, it would fly on out of the hand: the hand hides it
+            new = next_phase(track.phase, f.p, f.v, funl, geo, t - track.phase_since)
             held = track.phase is Phase.HELD_BY_HUMAN and new is Phase.HELD_BY_HUMAN
             if held and track.moving and track.last_seen == t and self._released(track):
                 new = Phase.FLIGHT_TO_ROBOT

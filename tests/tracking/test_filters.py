@@ -57,3 +57,16 @@ def test_mahalanobis_distance():
     f = BallFilter([0.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, False)
     assert f.distance2([0.002, 0.0, 0.0], R) == np.float64(1.0)
     assert f.distance2([0.0, 0.0, 0.008], R) == np.float64(4.0)
+
+
+def test_settle_ends_a_landing_at_the_last_measured_estimate():
+    f = BallFilter([1.3, 0.7, 1.0], [0.0, 0.0, -5.0], [1e-6] * 3, [1e-2] * 3, [0.0] * 3, True)
+    f.set_landing()
+    for _ in range(5):  # unseen: the flying hypothesis falls on through the hand
+        f.predict(0.01, 0.0625, 0.25)
+    assert f.p[2] < 0.75 and f.landing
+    f.settle()
+    assert not f.landing and not f.flight and f.v == [0.0, 0.0, 0.0]
+    np.testing.assert_allclose(f.p, [1.3, 0.7, 1.0])  # the anchor: the last estimate
+    f.settle()  # not landing: nothing to do
+    np.testing.assert_allclose(f.p, [1.3, 0.7, 1.0])

@@ -40,6 +40,16 @@ def test_transitions(phase, p, v, expected):
     assert next_phase(phase, p, v, FUNNEL, GEO) is expected
 
 
+def test_a_ball_just_released_does_not_come_back_to_the_partner():
+    """The release test may fire in the windup, the hand still carrying the ball toward the
+    partner's centre: until min_return_time in flight it is still leaving."""
+    early = 0.5 * GEO.min_return_time
+    assert next_phase(Phase.FLIGHT_TO_ROBOT, HAND, TO_PARTNER, FUNNEL, GEO, early) is (
+        Phase.FLIGHT_TO_ROBOT)
+    assert next_phase(Phase.FLIGHT_TO_ROBOT, HAND, TO_PARTNER, FUNNEL, GEO,
+                      GEO.min_return_time) is Phase.HELD_BY_HUMAN
+
+
 def test_without_a_funnel_position_a_held_ball_stays_held():
     assert next_phase(Phase.HELD_BY_ROBOT, AIR, TO_PARTNER, None, GEO) is Phase.HELD_BY_ROBOT
     assert next_phase(Phase.FLIGHT_TO_ROBOT, FUNNEL, TO_ROBOT, None, GEO) is (
