@@ -34,6 +34,7 @@ from juggle.model.robot import load_robot
 from juggle.runtime.codec import encode_throw
 from juggle.runtime.node import Node
 from juggle.runtime.records import FAULT, MAX_VISIBLE, MODES
+from juggle.sim.partner import protocol
 from juggle.sim.truth import ThrowRecord
 from juggle.sim.world import World
 
@@ -47,8 +48,10 @@ def run(node: Node) -> None:
     robot = load_robot(cfg.robot.model or None)
     rng = np.random.default_rng(cfg.sim.seed)
     rng_partner = np.random.default_rng(rng.integers(0, 2**63))
-    world = World(cfg, robot, cfg.balls.count, cfg.sim.collisions, rng_partner,
-                  throws=10**9)
+    proto = protocol(cfg)  # --condition: the trial protocol's attempts, then the run stops
+    world = World(cfg, robot, cfg.balls.count if proto is None else proto[0],
+                  cfg.sim.collisions, rng_partner, throws=10**9,
+                  attempts=None if proto is None else proto[1])
     commands = node.reader("command")
     plans = node.reader("plan")
     joints, truth, throws = node.writer("joints"), node.writer("truth"), node.writer("throws")
@@ -187,7 +190,8 @@ def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu
         node.set(sim_time=world.time, lag_ms=(node.clock.now() - world.time) * 1e3,
                  steps=steps, throws=world.partner.throws, decided=decided["n"],
                  successes=decided["ok"], idle_watchdog=idle_since,
-                 ball_speed=0.0)
+                 ball_speed=0.0, attempt=world.attempt,
+                 protocol_done=float(world.attempts_target is not None and world.finished()))
         node.beat()
         time.sleep(SLEEP)
 

@@ -4,7 +4,9 @@ Per frame: :meth:`juggle.tracking.tracker.Tracker.step` with the funnel position
 robot state; the output goes to the ``balls`` slot (the planner's input) and the ``tracks``
 ring (the log), its phase events to ``events``. Frames with non-finite markers are rejected
 and counted by the tracker; ``runtime.invalid_frames`` of them in a row are a fault of the
-mocap stream (the supervisor stops the run safely).
+mocap stream (the supervisor stops the run safely). With a trial protocol (``study.condition``)
+it counts the attempts its events have ended (:func:`juggle.tracking.attempts.split_attempts`):
+in the lab, where there is no ground truth, the supervisor stops the run on that count.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import time
 from juggle.runtime.codec import encode_balls, encode_event, frame_markers
 from juggle.runtime.node import Node
 from juggle.runtime.policies import InvalidRun, Window
+from juggle.tracking.attempts import split_attempts
+from juggle.tracking.metrics import cycles_of
 from juggle.tracking.tracker import Tracker
 
 IDLE_SLEEP = 0.0005  # [s] between polls of the frames ring when it is empty
@@ -27,6 +31,9 @@ def run(node: Node) -> None:
     balls, tracks, events = node.writer("balls"), node.writer("tracks"), node.writer("events")
     invalid = InvalidRun(rt.invalid_frames)
     latency = Window(1000)
+    condition = cfg.study.condition
+    phase_events: list = []  # with a protocol: every event, to count attempts
+    ended = 0
     if not node.ready(rt.start_timeout):
         return
     while node.running:
@@ -50,10 +57,14 @@ def run(node: Node) -> None:
             for e in out.events:
                 encode_event(events.staging, e)
                 events.publish(now)
+            if condition is not None and out.events:
+                phase_events.extend(out.events)
+                ended = sum(a.dropped or condition == 1
+                            for a in split_attempts(cycles_of(phase_events), condition))
             latency.add((now - float(rec["t"])) * 1e6)
         st = tracker.stats
         node.set(frames=st.frames, rejected=st.frames_rejected, nonfinite=invalid.total,
                  invalid_run=invalid.run, dropped=frames.dropped,
                  latency_us_p50=latency.percentile(50), latency_us_p99=latency.percentile(99),
-                 tracks=int(balls.staging["n"][0]))
+                 tracks=int(balls.staging["n"][0]), attempts_ended=ended)
         node.beat()

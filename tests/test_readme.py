@@ -59,6 +59,7 @@ class Workspace:
         self.logs.mkdir()
         self.run_dir: Path | None = None
         self.sweep_dir = root / "sweep"
+        self.study_dir = root / "study"
         self._takes()
 
     def path(self, name: str) -> str:
@@ -142,6 +143,16 @@ CASES: dict[str, Case] = {
                     "--out", str(ws.sweep_dir), *ws.logged()]),
     "juggle sweep --replot DIR": Case(lambda ws: ["juggle", "sweep", "--replot",
                                                   str(ws.sweep_dir)]),
+    "juggle sim --participant 3 --condition 3": Case(
+        lambda ws: ["juggle", "sim", "--participant", "3", "--condition", "3", "--set",
+                    "study.attempts=[50,20,2]", "--set", "study.discard=0", "--json",
+                    *ws.logged()], says='"protocol"'),
+    "juggle study --participants 8": Case(
+        lambda ws: ["juggle", "study", "--participants", "1", "--conditions", "1", "--set",
+                    "study.attempts=[2,20,50]", "--set", "study.discard=0", "--out",
+                    str(ws.study_dir), *ws.logged()], says="Table II"),
+    "juggle report DIR": Case(lambda ws: ["juggle", "report", str(ws.study_dir / "sessions"),
+                                          "--out", ws.path("report")], says="Table I"),
     "juggle run": Case(lambda ws: ["juggle", "run", "--duration", "3", *ws.logged()],
                        says="stopped: --duration 3 s elapsed"),
     "juggle run --headless --duration 60": Case(
@@ -179,6 +190,7 @@ CASES: dict[str, Case] = {
 }
 # commands that read what an earlier one wrote (in README order they come after it)
 NEEDS = {"juggle sweep --replot DIR": "juggle sweep",
+         "juggle report DIR": "juggle study --participants 8",
          "juggle replay logs/20261213-150102": "juggle run --headless --duration 60",
          "juggle replay DIR --set planner.jerk_weight=0.01 --strict":
              "juggle run --headless --duration 60"}
@@ -206,6 +218,8 @@ def test_usage_line_runs(line, ws):
         if line.startswith("juggle replay"):
             _ensure(ws, "juggle run --headless --duration 60",
                     lambda: any((d / "channels.json").exists() for d in ws.logs.glob("20*")))
+        elif line.startswith("juggle report"):
+            _ensure(ws, need, lambda: (ws.study_dir / "sessions").exists())
         else:
             _ensure(ws, need, lambda: (ws.sweep_dir / "points").exists())
     argv = case.argv(ws)

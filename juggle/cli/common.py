@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from juggle.config import Config, load_config
+from juggle.config.fields import ConfigError
 
 
 def add_config_args(parser: argparse.ArgumentParser, positional: bool = True) -> None:
@@ -23,9 +24,28 @@ def add_config_args(parser: argparse.ArgumentParser, positional: bool = True) ->
     )
 
 
+def add_study_args(parser: argparse.ArgumentParser) -> None:
+    """``--participant ID`` (the human-like partner, that participant) and ``--condition N``
+    (the trial protocol of N balls)."""
+    parser.add_argument("--participant", type=int, metavar="ID",
+                        help="partner: the human-like participant ID (partner.model=human, "
+                        "partner.participant=ID)")
+    parser.add_argument("--condition", type=int, choices=(1, 2, 3), metavar="N",
+                        help="run the trial protocol of N balls: study.attempts[N] attempts, "
+                        "each until a drop (study.condition=N)")
+
+
 def config_from_args(args: argparse.Namespace) -> Config:
-    """Load the configuration named by the parsed arguments."""
-    return load_config(args.config, args.overrides)
+    """Load the configuration named by the parsed arguments (``--participant`` and
+    ``--condition`` become their settings, before any ``--set``)."""
+    extra = []
+    if getattr(args, "participant", None) is not None:
+        if args.participant < 1:
+            raise ConfigError(f"--participant {args.participant}: must be >= 1")
+        extra += ["partner.model=human", f"partner.participant={args.participant}"]
+    if getattr(args, "condition", None) is not None:
+        extra += [f"study.condition={args.condition}", f"balls.count={args.condition}"]
+    return load_config(args.config, [*extra, *args.overrides])
 
 
 def prepare_library(cfg: Config) -> None:

@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
         replay_cmd,
         run_cmd,
         sim_cmd,
+        study_cmd,
         sweep_cmd,
         track_cmd,
         wam_cmd,
@@ -53,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     wam_cmd.register(sub)
     mocap_cmd.register(sub)
     replay_cmd.register(sub)
+    study_cmd.register(sub)
     return parser
 
 

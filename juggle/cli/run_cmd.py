@@ -7,7 +7,7 @@ import sys
 import time
 from typing import Any
 
-from juggle.cli.common import add_config_args, config_from_args, prepare_library
+from juggle.cli.common import add_config_args, add_study_args, config_from_args, prepare_library
 from juggle.config.fields import ConfigError
 
 
@@ -16,10 +16,11 @@ def register(sub: Any) -> None:
         "run", help="run the live system: processes, channels, watchdogs, dashboard",
         description="Start the live processes (sim, mocap, tracking, planning, control, "
         "logger; no sim with runtime.world: lab) in real time; stop with Ctrl-C, SIGTERM or "
-        "--duration. Exit status 0 for a "
+        "--duration, or when the trial protocol of --condition is done. Exit status 0 for a "
         "requested stop, 1 for a fault (the message names the process and the reason).",
     )
     add_config_args(p)
+    add_study_args(p)
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S seconds of run time")
     p.add_argument("--headless", action="store_true",

@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from juggle.cli.common import add_config_args, config_from_args, prepare_library
+from juggle.cli.common import add_config_args, add_study_args, config_from_args, prepare_library
 from juggle.errors import JuggleError
 from juggle.model.robot import load_robot
 
@@ -41,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, metavar="S", help="random seed (sim.seed)")
     p.add_argument("--no-collisions", action="store_true",
                    help="balls pass through each other (sim.collisions=false)")
+    add_study_args(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--record", type=Path, metavar="FILE",
                    help="render the session offscreen to FILE.mp4 or FILE.gif")
@@ -101,10 +102,12 @@ def _run(args: argparse.Namespace) -> int:
         if hooks:
             session.frame_hook = lambda s: [h(s) for h in hooks]
         progress = Progress(TextColumn("[bold]simulating[/]"), BarColumn(),
-                            MofNCompleteColumn(), TextColumn("throws"), TimeElapsedColumn(),
+                            MofNCompleteColumn(),
+                            TextColumn("attempts" if settings.attempts else "throws"),
+                            TimeElapsedColumn(),
                             console=err, transient=True, disable=not err.is_terminal)
         with progress:
-            task = progress.add_task("throws", total=settings.throws)
+            task = progress.add_task("throws", total=settings.attempts or settings.throws)
             result = session.run(lambda done, total: progress.update(task, completed=done))
         summary = result.summary()
         if log is not None:

@@ -161,3 +161,4 @@ def encode_throw(rec: np.ndarray, r: ThrowRecord) -> None:
     rec["t_caught"] = math.nan if r.t_caught is None else r.t_caught
     rec["outcome"] = text(r.outcome or "", 24)
     rec["t_end"] = math.nan if r.t_end is None else r.t_end
+    rec["attempt"] = r.attempt

@@ -53,12 +53,12 @@ DECISIONS = ("none", "planned", "failed", "skipped", "late")  # late: solved, wi
 # named statistics each process publishes in status.<proc> (float64 each)
 STATS: dict[str, tuple[str, ...]] = {
     "sim": ("sim_time", "lag_ms", "steps", "throws", "decided", "successes", "idle_watchdog",
-            "ball_speed"),
+            "ball_speed", "attempt", "protocol_done"),
     "mocap": ("frames", "delivered", "truth_stale", "bad_packets", "truncated", "malformed",
               "foreign", "oversized", "out_of_order", "unsolicited", "no_version", "internal",
               "missed", "resets", "implausible_outside", "implausible_jump"),
     "tracking": ("frames", "rejected", "nonfinite", "invalid_run", "dropped", "latency_us_p50",
-                 "latency_us_p99", "tracks"),
+                 "latency_us_p99", "tracks", "attempts_ended"),
     "planning": ("calls", "cold", "warm", "failed", "skipped", "solve_ms_p50", "solve_ms_p99",
                  "replan_hz", "mocap_to_plan_ms_p50"),
     "control": ("ticks", "overruns", "period_err_us_p99", "period_err_us_max", "mode", "stage",
@@ -116,6 +116,7 @@ THROW = record_dtype([
     ("index", np.int32), ("t_throw", np.float64), ("ball", np.int32),
     ("target", np.float64, (3,)), ("t_target", np.float64), ("caught", np.bool_),
     ("collided", np.bool_), ("t_caught", np.float64), ("outcome", "S24"), ("t_end", np.float64),
+    ("attempt", np.int32),  # of the trial protocol (0: none)
 ])
 
 

@@ -61,6 +61,7 @@ from juggle.runtime.records import (
     text,
     untext,
 )
+from juggle.sim.partner import protocol
 
 POLL = 0.02  # [s] the supervisor's watch period
 START_ORDER = ("logger", "sim", "control", "mocap", "tracking", "planning")
@@ -292,6 +293,8 @@ class Supervisor:
                 return None, f"{self._signal} received"
             if self.duration is not None and now >= self.duration:
                 return None, f"--duration {self.duration:g} s elapsed"
+            if (done := self._protocol_done()) is not None:
+                return None, done
             for name, p in self.procs.items():
                 rec = self.status[name].read()
                 if p.exitcode is not None:
@@ -308,6 +311,23 @@ class Supervisor:
             if self.view is not None and now >= next_view:
                 next_view = now + view_every
                 self.view(self)
+
+    def _protocol_done(self) -> str | None:
+        """With ``study.condition``: the reason to stop once its attempts are done, from the
+        sim process's ground truth (a simulated world) or the tracker's count (the lab)."""
+        proto = protocol(self.cfg)
+        if proto is None:
+            return None
+        balls, attempts = proto
+        if "sim" in self.status:
+            rec = self.status["sim"].read()
+            done = rec is not None and float(rec["stats"][STATS["sim"].index(
+                "protocol_done")]) >= 1.0
+        else:
+            rec = self.status["tracking"].read() if "tracking" in self.status else None
+            done = rec is not None and float(rec["stats"][STATS["tracking"].index(
+                "attempts_ended")]) >= attempts
+        return f"condition {balls} done: {attempts} attempts" if done else None
 
     def _death(self, name: str, rec: Any) -> str:
         code = self.procs[name].exitcode

@@ -21,12 +21,15 @@ import time
 from pathlib import Path
 from typing import IO
 
+import numpy as np
 import yaml
 
 from juggle.config import Config, plain
 from juggle.errors import JuggleError
 from juggle.sim.truth import ThrowRecord
-from juggle.tracking.events import PhaseEvent
+from juggle.tracking.ballistics import Touchdown
+from juggle.tracking.events import FlightSummary, PhaseEvent
+from juggle.tracking.phases import Phase
 
 
 class LogError(JuggleError):
@@ -34,10 +37,45 @@ class LogError(JuggleError):
 
 
 def event_record(e: PhaseEvent) -> dict[str, object]:
-    """A phase event as a JSON-friendly dict."""
-    return {"t": round(e.t, 4), "track": e.track,
-            "old": None if e.old is None else e.old.value,
-            "new": None if e.new is None else e.new.value, "cause": e.cause}
+    """A phase event as a JSON-friendly dict (with the finished flight's fit, if any: the
+    report's Table II and catch map come from it)."""
+    out: dict[str, object] = {"t": round(e.t, 4), "track": e.track,
+                              "old": None if e.old is None else e.old.value,
+                              "new": None if e.new is None else e.new.value, "cause": e.cause}
+    f = e.flight
+    if f is not None:
+        td = f.touchdown
+        out["flight"] = {
+            "t_start": round(f.t_start, 4), "t_end": round(f.t_end, 4),
+            "origin": _round(f.origin), "velocity": _round(f.velocity),
+            "apex_z": round(float(f.apex_z), 5), "samples": f.samples,
+            "touchdown": None if td is None else {
+                "t": round(float(td.t), 4), "position": _round(td.position),
+                "velocity": _round(td.velocity), "std_xy": _round(td.std_xy),
+                "std_t": round(float(td.std_t), 6)},
+        }
+    return out
+
+
+def _round(a: object, digits: int = 5) -> list[float]:
+    return [round(float(v), digits) for v in np.asarray(a, dtype=float).ravel()]
+
+
+def phase_event(d: dict) -> PhaseEvent:
+    """A :func:`event_record` back as a PhaseEvent (flight included)."""
+    flight = None
+    f = d.get("flight")
+    if f is not None:
+        td = f.get("touchdown")
+        touchdown = None if td is None else Touchdown(
+            float(td["t"]), np.array(td["position"]), np.array(td["velocity"]),
+            np.array(td["std_xy"]), float(td["std_t"]))
+        flight = FlightSummary(float(f["t_start"]), float(f["t_end"]), np.array(f["origin"]),
+                               np.array(f["velocity"]), float(f["apex_z"]), touchdown,
+                               int(f["samples"]))
+    return PhaseEvent(float(d["t"]), int(d["track"]),
+                      None if d["old"] is None else Phase(d["old"]),
+                      None if d["new"] is None else Phase(d["new"]), d.get("cause"), flight)
 
 
 class SessionLog:

@@ -49,6 +49,25 @@ class PartnerThrow:
     t_target: float
 
 
+def make_partner(cfg: Config, rng: np.random.Generator, balls: int,
+                 frequency: float | None = None) -> ScriptedPartner:
+    """The partner of ``partner.model``: scripted at ``frequency`` [Hz] (default
+    :func:`default_frequency`), or a human-like participant (``partner.participant``; their
+    own rhythm, ``frequency`` is not used)."""
+    if cfg.partner.model == "human":
+        from juggle.sim.human import HumanPartner
+
+        return HumanPartner(cfg, rng, balls)
+    return ScriptedPartner(cfg, rng, default_frequency(cfg, balls) if frequency is None
+                           else frequency)
+
+
+def protocol(cfg: Config) -> tuple[int, int] | None:
+    """(balls, attempts) of the trial protocol of ``study.condition``, None without one."""
+    c = cfg.study.condition
+    return None if c is None else (c, cfg.study.attempts[c - 1])
+
+
 def default_frequency(cfg: Config, balls: int | None = None) -> float:
     """Throws toward the robot per second: ``partner.frequency`` or balls / cycle time [Hz]."""
     if cfg.partner.frequency is not None:
@@ -86,8 +105,11 @@ class ScriptedPartner:
         self.next_time = t_first
         self.throws = 0
 
-    def receive(self, ball: int) -> None:
-        """A ball arrives in the partner's hand (caught from the robot, or a fresh one)."""
+    fresh_balls = True  # an empty hand gets a fresh ball, so that the schedule never stalls
+
+    def receive(self, ball: int, t: float | None = None) -> None:
+        """A ball arrives in the partner's hand at ``t`` [s] (caught from the robot, or a
+        fresh one; the scripted partner does not need the time)."""
         if ball not in self.hand:
             self.hand.append(ball)
 

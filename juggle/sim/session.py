@@ -42,13 +42,14 @@ from juggle.planning.schedule import PlanSchedule
 from juggle.planning.trajectory import JointTrajectory
 from juggle.sim.log import SessionLog
 from juggle.sim.mocap import SimMocap
-from juggle.sim.partner import ScriptedPartner, default_frequency
+from juggle.sim.partner import ScriptedPartner, default_frequency, protocol
 from juggle.sim.scene import SceneModel
 from juggle.sim.truth import CAUSES, SUCCESS, ThrowRecord
 from juggle.sim.world import World
+from juggle.tracking.attempts import Attempt, attempt_figures, scored, split_attempts
 from juggle.tracking.events import PhaseEvent
 from juggle.tracking.gate import MarkerGate
-from juggle.tracking.metrics import expected_streak, streaks, trial_metrics
+from juggle.tracking.metrics import cycles_of, expected_streak, streaks, trial_metrics
 from juggle.tracking.phases import Phase
 from juggle.tracking.selection import Workspace
 from juggle.tracking.tracker import Tracker
@@ -56,23 +57,29 @@ from juggle.tracking.tracker import Tracker
 
 @dataclass
 class SessionSettings:
-    """What to run: the number of balls, throws, frequency [Hz], seed and collisions."""
+    """What to run: the number of balls, throws, frequency [Hz], seed and collisions; with
+    ``attempts`` the trial protocol (that many attempts, ``throws`` not used)."""
 
     balls: int
     throws: int
     frequency: float
     seed: int
     collisions: bool
+    attempts: int | None = None
+    discard: int = 0  # the protocol's first attempts that are not scored
 
     @classmethod
     def from_config(cls, cfg: Config, balls: int | None = None, throws: int | None = None,
                     frequency: float | None = None, seed: int | None = None,
                     collisions: bool | None = None) -> SessionSettings:
-        n = cfg.balls.count if balls is None else balls
+        proto = protocol(cfg)
+        n = (cfg.balls.count if proto is None else proto[0]) if balls is None else balls
         return cls(n, cfg.sim.throws if throws is None else throws,
                    default_frequency(cfg, n) if frequency is None else frequency,
                    cfg.sim.seed if seed is None else seed,
-                   cfg.sim.collisions if collisions is None else collisions)
+                   cfg.sim.collisions if collisions is None else collisions,
+                   None if proto is None else proto[1],
+                   0 if proto is None else cfg.study.discard)
 
 
 @dataclass
@@ -100,7 +107,8 @@ class SessionResult:
                 failures[str(r.outcome)] = failures.get(str(r.outcome), 0) + 1
         tracked = trial_metrics(self.events).as_dict()
         s = self.settings
-        return {
+        extra = {} if s.attempts is None else {"protocol": self._protocol()}
+        return extra | {
             "balls": s.balls, "frequency": round(s.frequency, 4), "seed": s.seed,
             "collisions": s.collisions,
             "throws_to_robot": n,
@@ -124,6 +132,29 @@ class SessionResult:
         }
 
 
+    def _protocol(self) -> dict[str, Any]:
+        """The trial protocol's Table I row, from the ground truth (the world's attempts) and
+        from the tracker's view (its cycles split into attempts), over the scored attempts."""
+        s = self.settings
+        truth: dict[int, list[Any]] = {}
+        for r in self.records:
+            if r.outcome is not None:
+                truth.setdefault(r.attempt, []).append(_TruthCycle(r.t, r.t_end or r.t,
+                                                                   r.success))
+        gt = [Attempt(k, tuple(v)) for k, v in sorted(truth.items())]
+        seen = split_attempts(cycles_of(self.events), s.balls)
+        return {"condition": s.balls, "attempts": s.attempts, "discard": s.discard,
+                "truth": attempt_figures(scored(gt, s.discard)),
+                "tracked": attempt_figures(scored(seen, s.discard))}
+
+
+@dataclass(frozen=True)
+class _TruthCycle:
+    t_start: float
+    t_end: float
+    success: bool
+
+
 def _num(x: float) -> float | None:
     return None if not math.isfinite(x) else round(float(x), 6)
 
@@ -144,7 +175,8 @@ class Session:
         rng_partner, rng_mocap = (np.random.default_rng(s) for s in
                                   self.rng.integers(0, 2**63, size=2))
         self.world = World(cfg, robot, settings.balls, settings.collisions, rng_partner,
-                           settings.frequency, settings.throws, on_decided=self._decided)
+                           settings.frequency, settings.throws, on_decided=self._decided,
+                           attempts=settings.attempts)
         self.mocap = SimMocap(cfg, rng_mocap)
         self.gate = MarkerGate.from_config(cfg)
         self.tracker = Tracker.from_config(cfg)
@@ -215,7 +247,14 @@ class Session:
             if max_time is not None and self.world.time >= max_time:
                 break
             self.step()
-            if progress is not None and partner.throws != shown:
+            if progress is None:
+                continue
+            if self.settings.attempts is not None:  # the protocol: attempts done of all
+                done = self.world.attempt - (not self.world.attempt_over)
+                if done != shown:
+                    shown = done
+                    progress(done, self.settings.attempts)
+            elif partner.throws != shown:
                 shown = partner.throws
                 progress(shown, self.settings.throws)
         return self.result(time.perf_counter() - start)

@@ -47,6 +47,7 @@ class ThrowRecord:
         collided: touched another ball before the outcome. t_in_funnel: since when it sits in
         the funnel [s]. t_caught: when it counted as caught. t_left: when it left the funnel.
         outcome: :data:`SUCCESS`, a cause, or None while open. t_end: when it was decided.
+        attempt: the attempt of the trial protocol it belongs to (1, 2, ...; 0: no protocol).
     """
 
     index: int
@@ -62,6 +63,7 @@ class ThrowRecord:
     t_left: float | None = None
     outcome: str | None = None
     t_end: float | None = None
+    attempt: int = 0
 
     @property
     def caught(self) -> bool:
@@ -128,4 +130,5 @@ class ThrowRecord:
             "caught": self.caught, "planned": self.planned, "collided": self.collided,
             "t_caught": None if self.t_caught is None else round(self.t_caught, 4),
             "t_end": None if self.t_end is None else round(self.t_end, 4),
+            "attempt": self.attempt,
         }

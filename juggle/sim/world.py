@@ -29,7 +29,7 @@ import numpy as np
 
 from juggle.config.schema import Config
 from juggle.model.robot import RobotModel
-from juggle.sim.partner import PartnerThrow, ScriptedPartner, default_frequency
+from juggle.sim.partner import PartnerThrow, make_partner
 from juggle.sim.scene import SceneModel, build_scene, park_position
 from juggle.sim.truth import ThrowRecord
 
@@ -42,6 +42,7 @@ FRESH_LEAD = 0.5  # [s] a fresh ball enters an empty hand this long before the n
 # unless a ball the robot threw is on its way back
 SPARE_BALLS = 3  # pool bodies beyond the balls in play: fresh balls for the partner
 END_TAIL = 0.3  # [s] a session runs this long past its last decided throw
+ATTEMPT_LEAD = 1.0  # [s] from the start of an attempt to its first throw
 MATCH_RADIUS = 0.15  # [m] a position belongs to the nearest free ball within this distance
 
 
@@ -51,11 +52,14 @@ class World:
     def __init__(self, cfg: Config, robot: RobotModel, balls: int, collisions: bool,
                  rng_partner: np.random.Generator, frequency: float | None = None,
                  throws: int | None = None,
-                 on_decided: Callable[[ThrowRecord], None] | None = None) -> None:
+                 on_decided: Callable[[ThrowRecord], None] | None = None,
+                 attempts: int | None = None) -> None:
         """``balls`` in play (the partner holds them at the start), ball-ball ``collisions``,
         the partner's random draws from ``rng_partner``, its ``frequency`` [Hz] (default
         :func:`~juggle.sim.partner.default_frequency`) and number of ``throws`` (default
-        ``sim.throws``)."""
+        ``sim.throws``). With ``attempts`` the trial protocol runs instead of a throw count
+        (:meth:`before_physics`): that many attempts, each until a drop (one cycle with one
+        ball), with ``study.pause`` between them."""
         import mujoco
 
         self._mj = mujoco
@@ -66,8 +70,11 @@ class World:
         self.scene: SceneModel = build_scene(cfg, robot.path, pool, collisions)
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
-        self.partner = ScriptedPartner(
-            cfg, rng_partner, default_frequency(cfg, balls) if frequency is None else frequency)
+        self.partner = make_partner(cfg, rng_partner, balls, frequency)
+        self.attempts_target = attempts
+        self.attempt = 1 if attempts else 0  # the attempt under way (0: no protocol)
+        self.attempt_over = False
+        self._settled_since = math.nan
         self.on_decided: Callable[[ThrowRecord], None] | None = on_decided
         self.dt = cfg.sim.timestep
         self.drag_k = cfg.balls.drag_k
@@ -102,11 +109,39 @@ class World:
         return float(self.data.time)
 
     def before_physics(self, t: float) -> None:
-        """At time ``t`` [s]: the partner throws if due (and under :attr:`throws_target`), held
-        balls move toward their spots."""
-        if self.partner.throws < self.throws_target and self.partner.due(t):
+        """At time ``t`` [s]: the partner throws if due (and under :attr:`throws_target`, or in
+        an attempt that has not ended), held balls move toward their spots. In the protocol an
+        attempt ends at its first drop (with one ball: at its cycle's end); when no ball is in
+        play any more and ``study.pause`` has passed, the balls are back in the partner's hand
+        and the next attempt begins."""
+        if self.attempts_target is not None:
+            self._protocol(t)
+        elif self.partner.throws < self.throws_target and self.partner.due(t):
             self._partner_throw(t)
         self._move_held()
+
+    def _protocol(self, t: float) -> None:
+        if not self.attempt_over:
+            if self.partner.due(t):
+                self._partner_throw(t)
+            return
+        if self._free or self.attempt >= (self.attempts_target or 0):
+            self._settled_since = math.nan
+            return
+        if math.isnan(self._settled_since):
+            self._settled_since = t
+        if t - self._settled_since < self.cfg.study.pause:
+            return
+        in_hand = len(self.partner.hand)
+        for b in np.flatnonzero(self.where == PARKED)[:max(0, self.balls - in_hand)]:
+            b = int(b)
+            self.partner.receive(b, t - self.cfg.partner.human.min_dwell)
+            self._set_where(b, PARTNER)
+            self._place(b, self.partner.spot(len(self.partner.hand) - 1), np.zeros(3))
+        self.attempt += 1
+        self.attempt_over = False
+        self._settled_since = math.nan
+        self.partner.next_time = t + ATTEMPT_LEAD
 
     def set_torque(self, tau: np.ndarray) -> None:
         """The joint torques (4,) [N m] until the next call."""
@@ -130,7 +165,10 @@ class World:
     def finished(self, settle_time: float | None = None, tail: float = END_TAIL) -> bool:
         """All throws made, and every one decided (then ``tail`` [s] more: the tracker sees the
         last ball arrive too) or the settle time [s] (default ``sim.settle_time``) over."""
-        if self.partner.throws < self.throws_target:
+        if self.attempts_target is not None:
+            if self.attempt < self.attempts_target or not self.attempt_over or self._free:
+                return False
+        elif self.partner.throws < self.throws_target:
             return False
         cfg = self.cfg
         settle = cfg.sim.settle_time if settle_time is None else settle_time
@@ -163,7 +201,7 @@ class World:
 
     # ------------------------------------------------------------------ partner
     def _partner_throw(self, t: float) -> None:
-        fresh = self._fresh_ball()
+        fresh = self._fresh_ball() if self.partner.fresh_balls else None
         throw = self.partner.throw(t, fresh)
         if throw is None:
             self.partner_skipped += 1
@@ -181,14 +219,15 @@ class World:
         self._set_where(b, FREE)
         self.model.body_gravcomp[self.scene.ball_body[b]] = 0.0
         self._place(b, throw.origin, throw.velocity)
-        rec = ThrowRecord(throw.index, throw.t, b, throw.target, throw.t_target)
+        rec = ThrowRecord(throw.index, throw.t, b, throw.target, throw.t_target,
+                          attempt=self.attempt)
         self.records.append(rec)
         self.active[b] = rec
 
     def _move_held(self) -> None:
         """Balls in the partner's hand glide to their spots; fresh balls fill an empty hand."""
         returning = any(r.t_left is not None for r in self.active.values())
-        if (not self.partner.hand and not returning
+        if (self.partner.fresh_balls and not self.partner.hand and not returning
                 and self.partner.next_time - self.data.time <= FRESH_LEAD):
             fresh = self._fresh_ball()
             if fresh is not None:
@@ -263,7 +302,7 @@ class World:
                 if rec is not None:
                     rec.reached_partner(t)
                     self._decided(b, rec)
-                self._to_partner(b)
+                self._to_partner(b, t)
                 continue
             if z < self.radius + FLOOR_CONTACT or abs(x) > 10.0 or abs(y) > 10.0:
                 if rec is not None:
@@ -278,6 +317,9 @@ class World:
 
     def _decided(self, ball: int, rec: ThrowRecord) -> None:
         del self.active[ball]
+        if self.attempts_target is not None and rec.attempt == self.attempt and (
+                not rec.success or self.balls == 1):
+            self.attempt_over = True  # a drop ends the attempt; one ball: one cycle
         if self.on_decided is not None:
             self.on_decided(rec)
 
@@ -301,12 +343,12 @@ class World:
                 if rec is not None:
                     rec.collided = True
 
-    def _to_partner(self, b: int) -> None:
+    def _to_partner(self, b: int, t: float) -> None:
         self._set_where(b, PARTNER)
         self.model.body_gravcomp[self.scene.ball_body[b]] = 1.0
         self.data.xfrc_applied[self.scene.ball_body[b], :] = 0.0
         self._place(b, self.ball_position(b), np.zeros(3))
-        self.partner.receive(b)
+        self.partner.receive(b, t)
 
     def _park(self, b: int) -> None:
         self._set_where(b, PARKED)

@@ -150,3 +150,22 @@ def test_sigint_is_a_requested_stop(tmp_path):
     run = load_run(result.run_dir)
     assert _stages(run)[-1] == "idle"
     _commands_within_limits(run)
+
+
+def test_a_condition_of_the_trial_protocol_ends_the_run_when_its_attempts_are_done(tmp_path):
+    """`--condition 1` with a human-like partner: two one-ball attempts, then a requested
+    stop (the sim process's ground truth says the protocol is done)."""
+    live = wait_live(start_live(tmp_path, "partner.model=human", "partner.participant=2",
+                                "study.condition=1", "study.attempts=[2,20,50]",
+                                "study.pause=0.5", "study.discard=0", duration=120), tmp_path)
+    assert live.code == 0, live.stdout + live.stderr
+    assert "stopped: condition 1 done: 2 attempts" in live.stdout
+    run = load_run(live.run_dir)
+    throws = run.channels["throws"]
+    assert throws["attempt"].tolist() == [1, 2]  # one cycle per attempt with one ball
+    assert run.summary["exit"]["requested"]
+    from juggle.study.sessions import load_study_log
+
+    log = load_study_log(live.run_dir)  # what `juggle report` reads of a live run
+    assert (log.participant, log.condition) == (2, 1)
+    assert len(log.truth.attempts) == 2 and len(log.tracked.attempts) == 2

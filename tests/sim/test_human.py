@@ -1,0 +1,97 @@
+"""The human-like partner: participants drawn from Table II's population, their throws, their
+reaction to a late robot, and the trial protocol's attempts in the world."""
+
+import numpy as np
+import pytest
+
+from juggle.config import load_config
+from juggle.sim.human import HumanPartner, draw_participant, population_centre
+from juggle.sim.partner import ScriptedPartner, make_partner, protocol
+from juggle.tracking.synthetic import flight_time_for_apex
+
+HUMAN = load_config(overrides=("partner.model=human",))
+
+
+def test_the_same_participant_in_every_condition_and_session():
+    h = HUMAN.partner.human
+    a, b = draw_participant(HUMAN, 3, 3), draw_participant(HUMAN, 3, 3)
+    assert (a.period, a.apex) == (b.period, b.apex)
+    np.testing.assert_array_equal(a.td_centre, b.td_centre)
+    one = draw_participant(HUMAN, 3, 1)
+    np.testing.assert_array_equal(one.td_centre, a.td_centre)  # the same person: z-scores
+    assert (one.apex - h.apex[0]) / h.apex_between[0] == pytest.approx(
+        (a.apex - h.apex[2]) / h.apex_between[2])
+    assert draw_participant(HUMAN, 4, 3).period != a.period
+
+
+def test_the_population_has_table_ii_spreads():
+    """Over many participants the preferences spread as the pooled-minus-averaged rows say."""
+    h = HUMAN.partner.human
+    ps = [draw_participant(HUMAN, i, 3) for i in range(1, 2001)]
+    periods = np.array([p.period for p in ps])
+    apexes = np.array([p.apex for p in ps])
+    centres = np.array([p.td_centre for p in ps])
+    assert periods.mean() == pytest.approx(h.period[2], abs=0.03)
+    assert periods.std() == pytest.approx(h.period_between[2], rel=0.1)
+    assert apexes.mean() == pytest.approx(h.apex[2], abs=0.02)
+    assert apexes.std() == pytest.approx(h.apex_between[2], rel=0.1)
+    rms = np.sqrt(((centres - population_centre(HUMAN)) ** 2).sum(axis=1).mean())
+    assert rms == pytest.approx(h.td_between, rel=0.1)
+    assert ps[0].td_sigma * np.sqrt(2) == pytest.approx(h.td_rms[2])
+
+
+def test_a_participants_throws_scatter_around_their_aim_and_height():
+    partner = HumanPartner(HUMAN, np.random.default_rng(0), 3, participant=2)
+    p = partner.person
+    throws, t = [], 1.0
+    for i in range(600):
+        partner.receive(i % 3, t - 1.0)
+        th = partner.throw(t)
+        throws.append(th)
+        t = partner.next_time
+    td = np.array([th.target[:2] for th in throws])
+    rms = np.sqrt(((td - td.mean(axis=0)) ** 2).sum(axis=1).mean())
+    assert rms == pytest.approx(HUMAN.partner.human.td_rms[2], rel=0.1)
+    np.testing.assert_allclose(td.mean(axis=0), p.td_centre, atol=0.03)
+    origin_z, plane = partner.origin[2], partner.plane_z
+    apex = np.array([origin_z + th.velocity[2] ** 2 / (2 * 9.81) for th in throws])
+    assert apex.mean() == pytest.approx(p.apex, abs=0.05)  # drag lowers it by a few mm
+    flight = [th.t_target - th.t for th in throws[:5]]
+    assert flight[0] == pytest.approx(flight_time_for_apex(origin_z, apex[0] + 0.0, plane),
+                                      abs=0.02)
+    gaps = np.diff([th.t for th in throws])
+    assert gaps.mean() == pytest.approx(p.period, rel=0.05)
+    assert gaps.std() == pytest.approx(HUMAN.partner.human.period_within[2], rel=0.15)
+
+
+def test_an_empty_hand_waits_for_the_robots_ball():
+    partner = HumanPartner(HUMAN, np.random.default_rng(1), 2, participant=1)
+    partner.hand.clear()
+    partner.next_time = 5.0
+    assert not partner.due(5.0)  # nothing to throw: waits
+    partner.receive(0, 5.4)  # the robot's late ball arrives
+    dwell = HUMAN.partner.human.min_dwell
+    assert partner.next_time == pytest.approx(5.4 + dwell)
+    assert not partner.due(5.4 + 0.5 * dwell) and partner.due(5.4 + dwell)
+    assert partner.throw(5.4 + dwell, fresh=7).ball == 0  # never a fresh ball
+
+
+def test_the_factory_and_the_protocol_settings():
+    assert type(make_partner(load_config(), np.random.default_rng(0), 3)) is ScriptedPartner
+    assert isinstance(make_partner(HUMAN, np.random.default_rng(0), 3), HumanPartner)
+    assert protocol(HUMAN) is None
+    cfg = load_config(overrides=("study.condition=2",))
+    assert protocol(cfg) == (2, 20)
+
+
+def test_attempts_in_the_world_one_ball_one_cycle_each(robot):
+    """With one ball every attempt is one cycle: three attempts, three throws, numbered."""
+    from juggle.sim.session import Session, SessionSettings
+
+    cfg = load_config(overrides=("partner.model=human", "study.condition=1",
+                                 "study.attempts=[3,20,50]", "study.pause=0.5"))
+    settings = SessionSettings.from_config(cfg)
+    assert (settings.balls, settings.attempts) == (1, 3)
+    res = Session(cfg, robot, settings).run(max_time=60.0)
+    assert [r.attempt for r in res.records] == [1, 2, 3]
+    assert all(r.outcome is not None for r in res.records)
