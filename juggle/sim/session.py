@@ -46,6 +46,7 @@ from juggle.sim.partner import ScriptedPartner, default_frequency, protocol
 from juggle.sim.scene import SceneModel
 from juggle.sim.truth import CAUSES, SUCCESS, ThrowRecord
 from juggle.sim.world import World
+from juggle.study.agreement import agreement
 from juggle.tracking.attempts import Attempt, attempt_figures, scored, split_attempts
 from juggle.tracking.events import PhaseEvent
 from juggle.tracking.gate import MarkerGate
@@ -121,6 +122,8 @@ class SessionResult:
             "failures": failures,
             "throw_metrics": tracked.get("throw_metrics"),
             "tracked": {k: v for k, v in tracked.items() if k != "throw_metrics"},
+            "tracker_agreement": agreement([r.as_dict() for r in self.records],
+                                           cycles_of(self.events)).as_dict(),
             "planner": self.planner,
             "controller": self.controller,
             "tracker": self.tracker,

@@ -30,8 +30,9 @@ CAUSE_NO_PLAN = "no_feasible_plan"
 CAUSE_OUTSIDE = "outside_workspace"
 CAUSE_MISSED_CATCH = "missed_catch"
 CAUSE_PARTNER_DROPPED = "dropped_by_partner"
+CAUSE_STUCK = "stuck"  # in play too long (kept in the funnel, lodged on the arm): taken out
 CAUSES = (CAUSE_MISSED_CATCH, CAUSE_BOUNCED_OUT, CAUSE_COLLISION, CAUSE_NO_PLAN, CAUSE_OUTSIDE,
-          CAUSE_THROW_MISSED, CAUSE_PARTNER_DROPPED)
+          CAUSE_THROW_MISSED, CAUSE_PARTNER_DROPPED, CAUSE_STUCK)
 BOUNCE_TIME = 0.15  # [s] leaving the funnel sooner than this after the catch is a bounce
 SEATED_TIME = 0.03  # [s] a ball counts as caught after this long in the funnel
 
@@ -114,6 +115,11 @@ class ThrowRecord:
         else:
             self.outcome = self._miss_cause()
         self.t_end = t
+
+    def stuck(self, t: float) -> None:
+        """The ball stayed in play too long (the trial protocol's operator takes it out)."""
+        if self.outcome is None:
+            self.outcome, self.t_end = CAUSE_STUCK, t
 
     def _miss_cause(self) -> str:
         if self.collided:

@@ -43,6 +43,8 @@ FRESH_LEAD = 0.5  # [s] a fresh ball enters an empty hand this long before the n
 SPARE_BALLS = 3  # pool bodies beyond the balls in play: fresh balls for the partner
 END_TAIL = 0.3  # [s] a session runs this long past its last decided throw
 ATTEMPT_LEAD = 1.0  # [s] from the start of an attempt to its first throw
+STUCK_AFTER = 8.0  # [s] after its throw a ball still in play is stuck (attempts only): the
+# operator takes it out (a robot that keeps a ball in its funnel, a ball lodged on the arm)
 MATCH_RADIUS = 0.15  # [m] a position belongs to the nearest free ball within this distance
 
 
@@ -72,7 +74,10 @@ class World:
         self.data = mujoco.MjData(self.model)
         self.partner = make_partner(cfg, rng_partner, balls, frequency)
         self.attempts_target = attempts
-        self.attempt = 1 if attempts else 0  # the attempt under way (0: no protocol)
+        # attempts run with the protocol, and always for a partner without fresh balls (the
+        # human-like one: after a drop it gathers the balls and starts again)
+        self._attempts_on = attempts is not None or not self.partner.fresh_balls
+        self.attempt = 1 if self._attempts_on else 0  # the attempt under way (0: none)
         self.attempt_over = False
         self._settled_since = math.nan
         self.on_decided: Callable[[ThrowRecord], None] | None = on_decided
@@ -114,18 +119,25 @@ class World:
         attempt ends at its first drop (with one ball: at its cycle's end); when no ball is in
         play any more and ``study.pause`` has passed, the balls are back in the partner's hand
         and the next attempt begins."""
-        if self.attempts_target is not None:
+        if self._attempts_on:
             self._protocol(t)
         elif self.partner.throws < self.throws_target and self.partner.due(t):
             self._partner_throw(t)
         self._move_held()
 
     def _protocol(self, t: float) -> None:
-        if not self.attempt_over:
-            if self.partner.due(t):
+        for b, rec in list(self.active.items()):
+            if t - rec.t > STUCK_AFTER:
+                rec.stuck(t)
+                self._decided(b, rec)
+                self._park(b)
+        limit = self.attempts_target
+        if not self.attempt_over:  # the protocol counts attempts, a plain session throws
+            if (limit is not None or self.partner.throws < self.throws_target) and \
+                    self.partner.due(t):
                 self._partner_throw(t)
             return
-        if self._free or self.attempt >= (self.attempts_target or 0):
+        if self._free or (limit is not None and self.attempt >= limit):
             self._settled_since = math.nan
             return
         if math.isnan(self._settled_since):
@@ -317,7 +329,7 @@ class World:
 
     def _decided(self, ball: int, rec: ThrowRecord) -> None:
         del self.active[ball]
-        if self.attempts_target is not None and rec.attempt == self.attempt and (
+        if self._attempts_on and rec.attempt == self.attempt and (
                 not rec.success or self.balls == 1):
             self.attempt_over = True  # a drop ends the attempt; one ball: one cycle
         if self.on_decided is not None:

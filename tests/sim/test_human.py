@@ -89,9 +89,53 @@ def test_attempts_in_the_world_one_ball_one_cycle_each(robot):
     from juggle.sim.session import Session, SessionSettings
 
     cfg = load_config(overrides=("partner.model=human", "study.condition=1",
-                                 "study.attempts=[3,20,50]", "study.pause=0.5"))
+                                 "study.attempts=[3,20,50]", "study.pause=0.5",
+                                 "sim.throws=2"))  # the protocol counts attempts, not throws
     settings = SessionSettings.from_config(cfg)
     assert (settings.balls, settings.attempts) == (1, 3)
     res = Session(cfg, robot, settings).run(max_time=60.0)
     assert [r.attempt for r in res.records] == [1, 2, 3]
     assert all(r.outcome is not None for r in res.records)
+
+
+def test_without_the_protocol_the_partner_gathers_dropped_balls_and_goes_on(robot):
+    """No fresh balls: after a drop the human-like partner waits until no ball is in play,
+    takes them all back and starts again, so a session of K throws always ends."""
+    from juggle.sim.session import Session, SessionSettings
+
+    cfg = load_config(overrides=("partner.model=human", "partner.participant=5",
+                                 "study.pause=0.3"))
+    settings = SessionSettings.from_config(cfg, balls=3, throws=12)
+    res = Session(cfg, robot, settings).run(max_time=200.0)
+    assert len(res.records) == 12 and all(r.outcome is not None for r in res.records)
+    attempts = [r.attempt for r in res.records]
+    assert attempts == sorted(attempts) and attempts[0] == 1
+    drops = sum(r.outcome != "success" for r in res.records[:-1])
+    assert attempts[-1] <= 1 + drops  # a new attempt only after a drop
+
+
+def test_a_ball_that_stays_in_play_is_taken_out_and_the_attempt_ends(robot):
+    """A ball that never comes down (held up here by gravity compensation, as a ball kept in
+    the funnel or lodged on the arm would stay) is 'stuck' STUCK_AFTER after its throw: taken
+    out of play, the attempt over, the next one begins."""
+    from juggle.sim.truth import CAUSE_STUCK
+    from juggle.sim.world import PARKED, STUCK_AFTER, World
+
+    cfg = load_config(overrides=("partner.model=human", "study.pause=0.2"))
+    w = World(cfg, robot, 1, False, np.random.default_rng(0), attempts=3)
+    w.set_torque(np.zeros(4))
+    while not w.records:
+        w.before_physics(w.time)
+        w.physics_step()
+    rec = w.records[0]
+    w.model.body_gravcomp[w.scene.ball_body[rec.ball]] = 1.0  # it floats
+    w._place(rec.ball, np.array([0.9, 0.9, 2.0]), np.zeros(3))
+    while rec.outcome is None and w.time < rec.t + STUCK_AFTER + 1.0:
+        w.before_physics(w.time)
+        w.physics_step()
+    assert rec.outcome == CAUSE_STUCK and w.where[rec.ball] == PARKED
+    assert w.attempt_over
+    while w.attempt == 1 and w.time < rec.t + STUCK_AFTER + 5.0:
+        w.before_physics(w.time)
+        w.physics_step()
+    assert w.attempt == 2 and w.partner.hand  # the ball is back in the partner's hand
