@@ -75,6 +75,7 @@ def _run_natnet(node: Node) -> None:
     through the capture-to-world transform, stamped with their exposure time."""
     from juggle.hardware.natnet.client import NatNetClient
     from juggle.hardware.natnet.errors import ConnectTimeoutError
+    from juggle.hardware.natnet.receiver import REJECT_REASONS
     from juggle.hardware.natnet.settings import capture_transform, client_config
 
     cfg, rt, n = node.cfg, node.cfg.runtime, node.cfg.natnet
@@ -104,8 +105,6 @@ def _run_natnet(node: Node) -> None:
                 frames.publish(node.clock.now())
             c = client.counts
             node.set(frames=c.frames, delivered=frames.seq, bad_packets=c.dropped,
-                     truncated=c.truncated, malformed=c.malformed, foreign=c.foreign,
-                     oversized=c.oversized, out_of_order=c.out_of_order,
-                     unsolicited=c.unsolicited, no_version=c.no_version, internal=c.internal,
-                     missed=c.missed, resets=c.resets, **gate_stats(gate))
+                     missed=c.missed, resets=c.resets, **gate_stats(gate),
+                     **{k: getattr(c, k) for k in REJECT_REASONS})
             node.beat()

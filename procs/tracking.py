@@ -17,7 +17,7 @@ from juggle.runtime.codec import encode_balls, encode_event, frame_markers
 from juggle.runtime.node import Node
 from juggle.runtime.policies import InvalidRun, Window
 from juggle.tracking.attempts import split_attempts
-from juggle.tracking.metrics import cycles_of
+from juggle.tracking.metrics import CycleBuilder
 from juggle.tracking.tracker import Tracker
 
 IDLE_SLEEP = 0.0005  # [s] between polls of the frames ring when it is empty
@@ -32,7 +32,7 @@ def run(node: Node) -> None:
     invalid = InvalidRun(rt.invalid_frames)
     latency = Window(1000)
     condition = cfg.study.condition
-    phase_events: list = []  # with a protocol: every event, to count attempts
+    builder, cycles = CycleBuilder(), []  # with a protocol: the completed cycles
     ended = 0
     if not node.ready(rt.start_timeout):
         return
@@ -57,10 +57,12 @@ def run(node: Node) -> None:
             for e in out.events:
                 encode_event(events.staging, e)
                 events.publish(now)
-            if condition is not None and out.events:
-                phase_events.extend(out.events)
-                ended = sum(a.dropped or condition == 1
-                            for a in split_attempts(cycles_of(phase_events), condition))
+            if condition is not None:
+                done = [c for e in out.events if (c := builder.add(e)) is not None]
+                if done:  # recount only when a cycle completed
+                    cycles += done
+                    ended = sum(a.dropped or condition == 1
+                                for a in split_attempts(cycles, condition))
             latency.add((now - float(rec["t"])) * 1e6)
         st = tracker.stats
         node.set(frames=st.frames, rejected=st.frames_rejected, nonfinite=invalid.total,

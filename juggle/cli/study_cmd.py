@@ -73,27 +73,17 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def report_logs(paths: list[Path], out: Path | None, as_json: bool = False) -> dict:
-    from juggle.study.catchmap import plot_catch_map
-    from juggle.study.report import build_report, print_report, workspace_of, write_csv
-    from juggle.study.sessions import load_study_log
+    """Write the report of ``paths`` to ``out`` (default: the first log's parent) and print
+    its tables, or its JSON."""
+    from juggle.study.report import print_report, write_report
 
-    logs = [load_study_log(p) for p in paths]
-    report = build_report(logs)
-    out_dir = out if out is not None else paths[0].parent
-    out_dir.mkdir(parents=True, exist_ok=True)
-    csv_path = write_csv(logs, out_dir / "table.csv")
-    png = plot_catch_map([g.tracked for g in logs], workspace_of(logs),
-                         out_dir / "catch_map.png",
-                         title=f"catch locations, {report.participants} participants "
-                         "(tracker's view)")
-    data = report.as_dict() | {"logs": [str(p) for p in paths]}
-    (out_dir / "report.json").write_text(json.dumps(data, indent=2) + "\n")
+    report, data, files = write_report(paths, out if out is not None else paths[0].parent)
     if as_json:
         print(json.dumps(data, indent=2))
     else:
         console = Console()
         print_report(report, console)
-        console.print(f"wrote {csv_path}, {png} and {out_dir / 'report.json'}")
+        console.print(f"wrote {', '.join(str(f) for f in files)}")
     return data
 
 

@@ -253,3 +253,10 @@ def describe(cls: type, prefix: str = "") -> list[SettingDoc]:
                        c.describe(), f.metadata["doc"])
         )
     return rows
+
+
+def require_below(lo: tuple[float, ...], hi: tuple[float, ...], key_lo: str, key_hi: str) -> None:
+    """ConfigError naming both settings unless every ``lo[i] < hi[i]``."""
+    for i, (a, b) in enumerate(zip(lo, hi, strict=True)):
+        if not a < b:
+            raise ConfigError(f"{key_lo}[{i}] = {a:g} must be below {key_hi}[{i}] = {b:g}")

@@ -18,6 +18,7 @@ from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 
+from juggle.hardware.natnet.receiver import REJECT_REASONS
 from juggle.runtime.codec import phase_of
 from juggle.runtime.records import PROCESSES, STATE_NAMES, STATS, untext
 from juggle.sim.truth import SUCCESS
@@ -121,16 +122,12 @@ def _f(x: float, fmt: str = ".1f") -> str:
     return "-" if not math.isfinite(x) else format(x, fmt)
 
 
-MOCAP_REASONS = ("truncated", "malformed", "foreign", "oversized", "out_of_order",
-                 "unsolicited", "no_version", "internal")
-
-
 def _rejected(s: Snapshot) -> str:
     """The mocap process's rejected datagrams: the total and the non-zero reasons."""
     total = s.stat("mocap", "bad_packets")
     if not math.isfinite(total):
         return "-"
-    parts = [f"{k} {s.stat('mocap', k):.0f}" for k in MOCAP_REASONS
+    parts = [f"{k} {s.stat('mocap', k):.0f}" for k in REJECT_REASONS
              if math.isfinite(s.stat("mocap", k)) and s.stat("mocap", k) > 0]
     return f"{total:.0f}" + (f" ({', '.join(parts)})" if parts else "")
 

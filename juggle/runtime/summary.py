@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from juggle.config import Config
+from juggle.hardware.natnet.receiver import REJECT_REASONS
 from juggle.runtime.logfiles import RunLog
 from juggle.runtime.records import DECISIONS, MODES, STATS, untext
 from juggle.sim.truth import SUCCESS
@@ -102,8 +103,7 @@ def _planner(dec: np.ndarray | None) -> dict[str, Any]:
 
 CONTROL_COUNTERS = ("overruns", "motor_clipped", "can_unsolicited", "can_malformed")
 # what the mocap process rejected (NatNet datagrams by reason; markers at the plausibility gate)
-MOCAP_COUNTERS = ("frames", "bad_packets", "truncated", "malformed", "foreign", "oversized",
-                  "out_of_order", "unsolicited", "no_version", "internal", "missed", "resets",
+MOCAP_COUNTERS = ("frames", "bad_packets", *REJECT_REASONS, "missed", "resets",
                   "implausible_outside", "implausible_jump")
 
 

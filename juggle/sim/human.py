@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from juggle.config.schema import Config, HumanPartnerConfig
+from juggle.config.partner import HumanPartnerConfig
+from juggle.config.schema import Config
 from juggle.sim.partner import PartnerThrow, ScriptedPartner
 from juggle.tracking.synthetic import aim, flight_time_for_apex
 

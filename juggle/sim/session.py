@@ -47,7 +47,8 @@ from juggle.sim.scene import SceneModel
 from juggle.sim.truth import CAUSES, SUCCESS, ThrowRecord
 from juggle.sim.world import World
 from juggle.study.agreement import agreement
-from juggle.tracking.attempts import Attempt, attempt_figures, scored, split_attempts
+from juggle.study.tables import session_from_attempts, truth_throws
+from juggle.tracking.attempts import attempt_figures, scored, split_attempts
 from juggle.tracking.events import PhaseEvent
 from juggle.tracking.gate import MarkerGate
 from juggle.tracking.metrics import cycles_of, expected_streak, streaks, trial_metrics
@@ -139,23 +140,12 @@ class SessionResult:
         """The trial protocol's Table I row, from the ground truth (the world's attempts) and
         from the tracker's view (its cycles split into attempts), over the scored attempts."""
         s = self.settings
-        truth: dict[int, list[Any]] = {}
-        for r in self.records:
-            if r.outcome is not None:
-                truth.setdefault(r.attempt, []).append(_TruthCycle(r.t, r.t_end or r.t,
-                                                                   r.success))
-        gt = [Attempt(k, tuple(v)) for k, v in sorted(truth.items())]
+        truth = session_from_attempts(0, s.balls, truth_throws(r.as_dict() for r in self.records),
+                                      s.discard)
         seen = split_attempts(cycles_of(self.events), s.balls)
         return {"condition": s.balls, "attempts": s.attempts, "discard": s.discard,
-                "truth": attempt_figures(scored(gt, s.discard)),
+                "truth": attempt_figures(truth.attempts),
                 "tracked": attempt_figures(scored(seen, s.discard))}
-
-
-@dataclass(frozen=True)
-class _TruthCycle:
-    t_start: float
-    t_end: float
-    success: bool
 
 
 def _num(x: float) -> float | None:

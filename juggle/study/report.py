@@ -149,3 +149,26 @@ def workspace_of(logs: Sequence[StudyLog]) -> np.ndarray:
     from juggle.config import load_config
 
     return np.array(load_config().catch.workspace, dtype=float)
+
+
+def write_report(paths: Sequence[Path], out_dir: Path) -> tuple[Report, dict[str, Any],
+                                                                tuple[Path, ...]]:
+    """Read the logs at ``paths`` and write ``table.csv``, ``catch_map.png`` (the tracker's
+    view) and ``report.json`` to ``out_dir``; returns the report, its JSON data, the files."""
+    import json
+
+    from juggle.study.catchmap import plot_catch_map
+    from juggle.study.sessions import load_study_log
+
+    logs = [load_study_log(p) for p in paths]
+    report = build_report(logs)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path = write_csv(logs, out_dir / "table.csv")
+    png = plot_catch_map([g.tracked for g in logs], workspace_of(logs),
+                         out_dir / "catch_map.png",
+                         title=f"catch locations, {report.participants} participants "
+                         "(tracker's view)")
+    data = report.as_dict() | {"logs": [str(p) for p in paths]}
+    js = out_dir / "report.json"
+    js.write_text(json.dumps(data, indent=2) + "\n")
+    return report, data, (csv_path, png, js)

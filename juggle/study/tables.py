@@ -27,7 +27,7 @@ import numpy as np
 
 from juggle.tracking.attempts import Attempt, scored, split_attempts
 from juggle.tracking.events import PhaseEvent
-from juggle.tracking.metrics import cycles_of
+from juggle.tracking.metrics import cycles_of, streaks, td_variability
 from juggle.tracking.phases import Phase
 
 
@@ -108,11 +108,7 @@ def session_from_attempts(participant: int, condition: int, by_attempt: dict[int
 
 
 def _max_streak(ok: Sequence[bool]) -> int:
-    best = run = 0
-    for good in ok:
-        run = run + 1 if good else 0
-        best = max(best, run)
-    return best
+    return max(streaks(ok), default=0)
 
 
 def _rate(ok: Sequence[bool]) -> float:
@@ -153,10 +149,8 @@ def _periods(s: SessionThrows) -> list[float]:
 
 
 def _td_rms(points: np.ndarray) -> float:
-    pts = points[np.isfinite(points).all(axis=1)]
-    if len(pts) < 2:
-        return math.nan
-    return float(np.sqrt(((pts - pts.mean(axis=0)) ** 2).sum(axis=1).mean()))
+    """Touchdown variability of the known (finite) points."""
+    return td_variability(points[np.isfinite(points).all(axis=1)])
 
 
 def _mean_std(x: Sequence[float]) -> tuple[float, float]:

@@ -17,6 +17,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
+from juggle.tracking.metrics import streaks
+
 
 class _CycleLike(Protocol):
     @property
@@ -79,9 +81,6 @@ def attempt_figures(attempts: Sequence[Attempt]) -> dict[str, float | int | None
     success rate, the longest run of successful cycles (in the order they started)."""
     cycles = sorted((c for a in attempts for c in a.cycles), key=lambda c: c.t_start)
     ok = [c.success for c in cycles]
-    best = run = 0
-    for good in ok:
-        run = run + 1 if good else 0
-        best = max(best, run)
     return {"attempts": len(attempts), "throws": len(cycles), "successes": sum(ok),
-            "success_rate": round(sum(ok) / len(ok), 6) if ok else None, "max_streak": best}
+            "success_rate": round(sum(ok) / len(ok), 6) if ok else None,
+            "max_streak": max(streaks(ok), default=0)}

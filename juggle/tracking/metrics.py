@@ -93,17 +93,21 @@ class TrialMetrics:
         return out
 
 
-def cycles_of(events: Iterable[PhaseEvent]) -> list[Cycle]:
-    """The completed cycles of an event stream, in the order they started."""
-    open_: dict[int, dict] = {}
-    done: list[Cycle] = []
-    for e in sorted(events, key=lambda e: e.t):
+class CycleBuilder:
+    """Completes cycles from phase events fed in time order, one event at a time (the live
+    tracking process counts attempts with it; :func:`cycles_of` for a whole stream)."""
+
+    def __init__(self) -> None:
+        self._open: dict[int, dict] = {}
+
+    def add(self, e: PhaseEvent) -> Cycle | None:
+        """Feed one event; returns the cycle it completed, if any."""
         if e.new is Phase.FLIGHT_TO_ROBOT and e.old is Phase.HELD_BY_HUMAN:
-            open_[e.track] = {"t": e.t, "caught": False, "returned": False}
-            continue
-        c = open_.get(e.track)
+            self._open[e.track] = {"t": e.t, "caught": False, "returned": False}
+            return None
+        c = self._open.get(e.track)
         if c is None:
-            continue
+            return None
         if e.old is Phase.FLIGHT_TO_ROBOT and e.new is Phase.HELD_BY_ROBOT:
             c["caught"] = True
         elif e.old is Phase.HELD_BY_ROBOT and e.new is Phase.FLIGHT_TO_HUMAN:
@@ -111,13 +115,28 @@ def cycles_of(events: Iterable[PhaseEvent]) -> list[Cycle]:
         elif e.new is Phase.HELD_BY_HUMAN:
             ok = c["caught"] and c["returned"] and e.old is Phase.FLIGHT_TO_HUMAN
             cause = None if ok else (e.cause or ev.CAUSE_NOT_CAUGHT)
-            done.append(Cycle(e.track, c["t"], e.t, c["caught"], ok, cause))
-            del open_[e.track]
+            del self._open[e.track]
+            return Cycle(e.track, c["t"], e.t, c["caught"], ok, cause)
         elif e.new is Phase.FELL_TO_GROUND or e.new is None:
-            done.append(Cycle(e.track, c["t"], e.t, c["caught"], False, e.cause or ev.CAUSE_LOST))
-            del open_[e.track]
+            del self._open[e.track]
+            return Cycle(e.track, c["t"], e.t, c["caught"], False, e.cause or ev.CAUSE_LOST)
+        return None
+
+
+def cycles_of(events: Iterable[PhaseEvent]) -> list[Cycle]:
+    """The completed cycles of an event stream, in the order they started."""
+    builder = CycleBuilder()
+    done = [c for e in sorted(events, key=lambda e: e.t) if (c := builder.add(e)) is not None]
     done.sort(key=lambda c: c.t_start)
     return done
+
+
+def td_variability(points: np.ndarray) -> float:
+    """RMS distance [m] of touchdown points (N, 2) from their mean (NaN for fewer than 2)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return math.nan
+    return float(np.sqrt(((pts - pts.mean(axis=0)) ** 2).sum(axis=1).mean()))
 
 
 def streaks(successes: Iterable[bool]) -> list[int]:
@@ -154,11 +173,7 @@ def throw_metrics(events: Iterable[PhaseEvent]) -> ThrowMetrics:
                 touchdowns.append(e.flight.touchdown.position[:2])
     starts.sort()
     periods = np.diff(starts) if len(starts) > 1 else np.array([])
-    if len(touchdowns) > 1:
-        pts = np.array(touchdowns)
-        tdv = float(np.sqrt(((pts - pts.mean(axis=0)) ** 2).sum(axis=1).mean()))
-    else:
-        tdv = math.nan
+    tdv = td_variability(np.array(touchdowns))
     return ThrowMetrics(
         throws=len(starts),
         period_mean=float(periods.mean()) if periods.size else math.nan,

@@ -88,6 +88,11 @@ class MarkerFrame:
         return self.markers @ r.T + d
 
 
+# the counters of ReceiverCounts that are datagrams skipped, one per reason
+REJECT_REASONS = ("truncated", "malformed", "foreign", "no_version", "out_of_order",
+                  "oversized", "unsolicited", "internal")
+
+
 @dataclass(frozen=True)
 class ReceiverCounts:
     """Datagrams handled, by outcome. ``frames`` are delivered; the rest were skipped:
@@ -120,15 +125,12 @@ class ReceiverCounts:
     @property
     def dropped(self) -> int:
         """Datagrams skipped, for any reason."""
-        return self.truncated + self.malformed + self.foreign + self.no_version + \
-            self.out_of_order + self.oversized + self.unsolicited + self.internal
+        return sum(getattr(self, k) for k in REJECT_REASONS)
 
     @property
     def rejected(self) -> dict[str, int]:
         """The skipped datagrams by reason (the non-zero ones), for status lines."""
-        names = ("truncated", "malformed", "foreign", "no_version", "out_of_order",
-                 "oversized", "unsolicited", "internal")
-        return {k: v for k in names if (v := getattr(self, k))}
+        return {k: v for k in REJECT_REASONS if (v := getattr(self, k))}
 
 
 class Receiver:
