@@ -26,6 +26,7 @@ from juggle.runtime.codec import encode_plan, prediction_of
 from juggle.runtime.node import Node
 from juggle.runtime.policies import NEW_CATCH, StartOffsets, Window
 from juggle.runtime.records import DECISIONS, text
+from juggle.tracking.selection import Workspace
 
 IDLE_SLEEP = 0.0005  # [s] between polls of the balls slot when nothing is new
 
@@ -51,6 +52,7 @@ def run(node: Node) -> None:
     kp, kd = np.asarray(cfg.control.kp), np.asarray(cfg.control.kd)
     period = 1.0 / cfg.control.rate_hz  # a late plan reaches the arm at the next tick
     balls = node.reader("balls")
+    plane_z, workspace = cfg.catch.plane_z, Workspace(np.array(cfg.catch.workspace))
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
     solves, m2p = Window(500), Window(500)
     calls, plan_times = 0, deque(maxlen=50)
@@ -67,7 +69,7 @@ def run(node: Node) -> None:
         now = node.clock.now()
         if rt.inject == "planner_error" and now >= rt.inject_at:
             raise InjectedFaultError(f"injected planner fault at t = {now:.2f} s")
-        prediction = prediction_of(rec)
+        prediction = prediction_of(rec, plane_z, workspace)
         kind = NEW_CATCH
         if online.is_replan(now, prediction) and online.current is not None:
             assert prediction is not None

@@ -16,6 +16,7 @@ import dataclasses
 import math
 import types
 import typing
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar, Union
 
@@ -260,3 +261,21 @@ def require_below(lo: tuple[float, ...], hi: tuple[float, ...], key_lo: str, key
     for i, (a, b) in enumerate(zip(lo, hi, strict=True)):
         if not a < b:
             raise ConfigError(f"{key_lo}[{i}] = {a:g} must be below {key_hi}[{i}] = {b:g}")
+
+
+def check_polygon(key: str, polygon: Sequence[Sequence[float]]) -> None:
+    """``polygon`` at setting ``key`` is a list of (x, y) vertices, counter-clockwise with a
+    positive area (ConfigError naming the setting otherwise)."""
+    for i, v in enumerate(polygon):
+        if len(v) != 2:
+            raise ConfigError(f"{key}[{i}] = {list(v)}: expected an (x, y) pair")
+    area = 0.0
+    n = len(polygon)
+    for i in range(n):
+        (x0, y0), (x1, y1) = polygon[i], polygon[(i + 1) % n]
+        area += x0 * y1 - x1 * y0
+    if area <= 0.0:
+        raise ConfigError(
+            f"{key}: the polygon must be counter-clockwise with a positive area "
+            f"(signed area {0.5 * area:g} m^2)"
+        )

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from juggle.config import fields
 from juggle.config.fields import ConfigError, join_key, require_below, section, setting
 
 
@@ -56,7 +57,7 @@ class HumanPartnerConfig:
     )
     td_centre: tuple[float, ...] | None = setting(
         None, "The population's preferred touchdown point (x, y) [m]; null: the centroid of "
-        "catch.workspace (the paper gives no figure).", length=2,
+        "partner.targets (the paper gives no figure).", length=2,
     )
     late_probability: float = setting(
         0.03, "Probability that a throw comes late (a hesitation; assumed, the paper reports "
@@ -68,6 +69,18 @@ class HumanPartnerConfig:
     min_dwell: float = setting(
         0.25, "The least time between catching a ball and throwing it [s]: a partner whose "
         "hand is empty when a throw is due waits for the robot's ball (assumed).", gt=0,
+    )
+    release_offset: tuple[float, ...] = setting(
+        (-0.12, 0.22, 0.0), "Where the partner throws from, relative to where it catches "
+        "(throw.target, the robot's aim) [m]: the other hand, 0.25 m across the line of "
+        "throw. The paper: partners 'reduce collision risk by establishing spatial "
+        "conventions for where to throw from and where to throw to'; the distance is "
+        "assumed (a juggler's hands). (0, 0, 0): catch and throw at one point, where a new "
+        "throw meets the robot's ball coming down.", length=3,
+    )
+    hand_speed: float = setting(
+        1.5, "How fast the partner carries a caught ball to the throwing hand [m/s] "
+        "(assumed: 0.25 m in well under min_dwell).", gt=0,
     )
 
 
@@ -86,6 +99,15 @@ class PartnerConfig:
         "`--participant ID`).", ge=1,
     )
     human: HumanPartnerConfig = section(HumanPartnerConfig, "The human-like partner.")
+    targets: tuple[tuple[float, ...], ...] = setting(
+        ((0.20, -0.40), (0.50, -0.45), (0.68, -0.25), (0.68, 0.25), (0.50, 0.42), (0.20, 0.38)),
+        "Where the partners aim on the catch plane: a convex polygon of (x, y) vertices [m], "
+        "counter-clockwise. The scripted partner draws its targets uniformly from it (the "
+        "paper's simulation: 'sampled uniformly from the robot's reachable workspace'), the "
+        "human-like population's preferred point is its centroid. catch.workspace's polygon "
+        "until 2026-12-21, kept so that the ablations and the population stay as measured.",
+        min_length=3,
+    )
 
     frequency: float | None = setting(
         None, "Throws toward the robot per second [Hz]; null: balls.count / cycle_time.", gt=0
@@ -111,6 +133,7 @@ class PartnerConfig:
             self.region_min, self.region_max, join_key(prefix, "region_min"),
             join_key(prefix, "region_max")
         )
+        fields.check_polygon(join_key(prefix, "targets"), self.targets)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from juggle.config.fields import ConfigError, join_key, require_below, section, setting
+from juggle.config.fields import (
+    ConfigError,
+    check_polygon,
+    join_key,
+    require_below,
+    section,
+    setting,
+)
 from juggle.config.hardware import CanConfig, NatNetConfig
 from juggle.config.partner import PartnerConfig, StudyConfig
 from juggle.config.runtime import RuntimeConfig
@@ -95,27 +102,18 @@ class CatchConfig:
 
     plane_z: float = setting(1.0, "Height of the horizontal catch plane [m].", gt=0)
     workspace: tuple[tuple[float, ...], ...] = setting(
-        ((0.20, -0.40), (0.50, -0.45), (0.68, -0.25), (0.68, 0.25), (0.50, 0.42), (0.20, 0.38)),
-        "Reachable catch region on the plane: a convex polygon of (x, y) vertices [m], "
-        "counter-clockwise.",
+        ((0.10, -0.55), (0.35, -0.55), (0.50, -0.45), (0.68, -0.25), (0.68, 0.25),
+         (0.50, 0.45), (0.35, 0.50), (0.10, 0.50)),
+        "Where the robot catches: a convex polygon of (x, y) vertices [m] on the plane, "
+        "counter-clockwise; a ball predicted to come down outside is not tried. The default "
+        "lies 0.05-0.1 m inside the catch points the planner reaches from rest "
+        "(juggle.study.ceiling.reach_scan, `python tools/bench.py study_ceiling`, 2026-12-21); "
+        "until then it was partner.targets' polygon (0.37 m^2, now 0.54).",
         min_length=3,
     )
 
     def validate(self, prefix: str) -> None:
-        key = join_key(prefix, "workspace")
-        for i, v in enumerate(self.workspace):
-            if len(v) != 2:
-                raise ConfigError(f"{key}[{i}] = {list(v)}: expected an (x, y) pair")
-        area = 0.0
-        n = len(self.workspace)
-        for i in range(n):
-            (x0, y0), (x1, y1) = self.workspace[i], self.workspace[(i + 1) % n]
-            area += x0 * y1 - x1 * y0
-        if area <= 0.0:
-            raise ConfigError(
-                f"{key}: the polygon must be counter-clockwise with a positive area "
-                f"(signed area {0.5 * area:g} m^2)"
-            )
+        check_polygon(join_key(prefix, "workspace"), self.workspace)
 
 
 @dataclass(frozen=True)
@@ -302,6 +300,16 @@ class PlannerConfig:
     n_cone: int = setting(4, "Of these, intervals in the clean-release window.", ge=1, le=10)
     carry_time: float = setting(0.4, "Catch to release [s] (the public code: 0.4 s).",
                                 gt=0.05, le=2.0)
+    carry_min: float | None = setting(
+        None, "Adaptive carry: a catch carries only as long as leaves the next ball in flight "
+        "planner.next_approach of approach after the follow-through, but at least this [s] "
+        "(juggle.planning.carry); null: every catch carries carry_time, as in the paper.",
+        gt=0.05, le=2.0,
+    )
+    next_approach: float = setting(
+        0.35, "Adaptive carry: the approach time left to the next ball after the "
+        "follow-through [s].", gt=0, le=2.0,
+    )
     recovery_time: float = setting(0.6, "Release to rest at robot.rest_q [s].", gt=0.1, le=3.0)
     cone_time: float = setting(
         0.1, "Clean-release window epsilon [s]: the ball must stay in the funnel's cone this "
@@ -423,6 +431,9 @@ class PlannerConfig:
             raise ConfigError(f"{join_key(prefix, 'follow_through')} = {self.follow_through:g}: "
                               f"must be at least {join_key(prefix, 'cone_time')} = "
                               f"{self.cone_time:g}")
+        if self.carry_min is not None and self.carry_min > self.carry_time:
+            raise ConfigError(f"{join_key(prefix, 'carry_min')} = {self.carry_min:g}: must not "
+                              f"exceed {join_key(prefix, 'carry_time')} = {self.carry_time:g}")
         if self.min_lead >= self.max_lead:
             raise ConfigError(f"{join_key(prefix, 'min_lead')} = {self.min_lead:g}: must be below "
                               f"{join_key(prefix, 'max_lead')} = {self.max_lead:g}")
@@ -517,6 +528,18 @@ class Config:
 
     def validate(self, prefix: str) -> None:
         """Checks across sections (each section has checked itself)."""
+        p = self.partner
+        if p.model == "human":
+            release = [t + o for t, o in zip(self.throw.target, p.human.release_offset,
+                                             strict=True)]
+            if not all(lo <= v <= hi for lo, v, hi in zip(p.region_min, release, p.region_max,
+                                                          strict=True)):
+                raise ConfigError(
+                    f"{join_key(prefix, 'partner.human.release_offset')} = "
+                    f"{list(p.human.release_offset)}: the release point throw.target + offset "
+                    f"= {[round(v, 3) for v in release]} must lie in the partner region "
+                    f"{list(p.region_min)} .. {list(p.region_max)}"
+                )
         rt, c = self.runtime, self.can
         if rt.world == "sim" and rt.robot == "can" and c.interface != "juggle_shm":
             raise ConfigError(

@@ -29,7 +29,7 @@ def random_instances(cfg: Config, count: int, seed: int = 0,
                      target_spread: float = 0.1) -> list[CatchThrowProblem]:
     """``count`` instances from the generator seeded with ``seed`` (same seed, same list)."""
     rng = np.random.default_rng(seed)
-    ws = Workspace(np.array(cfg.catch.workspace))
+    ws = Workspace(np.array(cfg.partner.targets))  # where the partners' balls come down
     rest = np.array(cfg.robot.rest_q)
     target = np.array(cfg.throw.target)
     out = []

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from juggle.config.schema import Config
+from juggle.planning.carry import choose_carry
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem
 from juggle.planning.schedule import PlanSchedule
@@ -45,12 +46,15 @@ RECOVERY = "recovery"
 @dataclass(frozen=True)
 class Prediction:
     """The selected ball's predicted touchdown: ball id, time [s], point (3,) [m] and, if known,
-    the ball's velocity there (3,) [m/s] (the catch then faces the ball)."""
+    the ball's velocity there (3,) [m/s] (the catch then faces the ball); ``next_t``: the next
+    other ball's touchdown time [s] if one is in flight (adaptive carry,
+    :mod:`juggle.planning.carry`)."""
 
     ball: int
     t: float
     point: np.ndarray
     velocity: np.ndarray | None = None
+    next_t: float | None = None
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,8 @@ class OnlinePlanner:
         self.latency = p.latency
         self.min_lead = p.min_lead
         self.follow_through = p.follow_through
+        self.carry_time, self.carry_min, self.next_approach = (p.carry_time, p.carry_min,
+                                                               p.next_approach)
         self.max_lead = p.max_lead
         self.min_move, self.min_delay = p.replan_min_move, p.replan_min_delay
         self.rest = np.array(cfg.robot.rest_q)
@@ -185,6 +191,16 @@ class OnlinePlanner:
         moved = float(np.linalg.norm(np.asarray(prediction.point) - cur.problem.catch))
         return moved < self.min_move and abs(prediction.t - cur.problem.t_catch) < self.min_delay
 
+    def carry_for(self, prediction: Prediction, same: bool) -> float | None:
+        """The catch's carry time [s] (None: ``planner.carry_time``): shorter when the next
+        ball is close behind (:func:`~juggle.planning.carry.choose_carry`); a replan of the
+        same ball never carries longer than its current plan."""
+        carry = choose_carry(prediction.t, prediction.next_t, self.carry_time, self.carry_min,
+                             self.follow_through, self.next_approach)
+        if same and self.current is not None and self.current.problem.carry_time is not None:
+            carry = min(carry, self.current.problem.carry_time)
+        return None if carry == self.carry_time else carry
+
     def is_replan(self, now: float, prediction: Prediction | None) -> bool:
         """Whether :meth:`update` at ``now`` would replan the current plan for ``prediction``
         (warm-started) rather than plan a new catch: the same ball, in the vacant phase."""
@@ -223,7 +239,8 @@ class OnlinePlanner:
             return Decision(None, phase, "the plan stands: the prediction moved too little")
         q, qd, qdd = self.state_at(t0)
         problem = CatchThrowProblem(t0, q, qd, qdd, prediction.t, np.asarray(prediction.point),
-                                    incoming=prediction.velocity)
+                                    incoming=prediction.velocity,
+                                    carry_time=self.carry_for(prediction, same))
         plan = self.planner.plan(problem, warm=self.current if same else None)
         self._last_solve = now
         self.stats.solve_times.append(plan.stats.total_time)

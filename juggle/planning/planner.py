@@ -104,7 +104,8 @@ class Planner:
 
     def grid_for(self, problem: CatchThrowProblem) -> TimeGrid:
         s = self.settings
-        return make_grid(s.shape, problem.t0, problem.t_catch, s.carry_time, s.recovery_time,
+        carry = s.carry_time if problem.carry_time is None else problem.carry_time
+        return make_grid(s.shape, problem.t0, problem.t_catch, carry, s.recovery_time,
                          s.cone_time)
 
     def plan(self, problem: CatchThrowProblem, warm: Plan | None = None,

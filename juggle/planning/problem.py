@@ -16,6 +16,7 @@ minimising ``int |qdd|^2 + lambda |qddd|^2 dt`` subject to:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,6 +100,8 @@ class CatchThrowProblem:
         target: (3,) ballistic target of the throw [m] (default: the settings' target).
         incoming: (3,) the ball's velocity at the touchdown [m/s], or None; with it the funnel
         axis at the catch must lie within the settings' alignment angle of ``-incoming``.
+        carry_time: catch to release [s], or None: the settings' (adaptive carry,
+        :mod:`juggle.planning.carry`).
     """
 
     t0: float
@@ -109,6 +112,7 @@ class CatchThrowProblem:
     catch: np.ndarray
     target: np.ndarray | None = None
     incoming: np.ndarray | None = None
+    carry_time: float | None = None
 
     @property
     def start_state(self) -> np.ndarray:
@@ -145,6 +149,9 @@ def problem_error(problem: CatchThrowProblem, settings: PlannerSettings) -> str 
             return f"{name} has {a.size} values, expected {sizes[name]}"
         if not np.all(np.isfinite(a)):
             return f"{name} = {np.array2string(a, precision=3)}: not finite"
+    if problem.carry_time is not None and not (
+            math.isfinite(problem.carry_time) and 0.05 < problem.carry_time <= 2.0):
+        return f"carry_time = {problem.carry_time!r}: expected a time in (0.05, 2] s"
     if problem.incoming is not None and not np.linalg.norm(problem.incoming) > 1e-6:
         return "incoming = 0: the ball's velocity at the touchdown has no direction"
     lim = settings.limits

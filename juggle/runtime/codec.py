@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from juggle.planning.carry import next_touchdown
 from juggle.planning.online import Prediction
 from juggle.planning.trajectory import JointTrajectory
 from juggle.runtime.records import MAX_MARKERS, MAX_TRACKS, text, untext
@@ -17,6 +18,7 @@ from juggle.sim.truth import ThrowRecord
 from juggle.tracking.ballistics import Touchdown
 from juggle.tracking.events import FlightSummary, PhaseEvent, TrackerOutput
 from juggle.tracking.phases import Phase
+from juggle.tracking.selection import Workspace
 
 PHASES = tuple(Phase)  # codes: index in this tuple; -1 for None
 _NAN3 = np.full(3, np.nan)
@@ -77,12 +79,27 @@ def encode_balls(rec: np.ndarray, out: TrackerOutput, frame_seq: int,
         rec["td_std_xy"], rec["td_std_t"] = td.std_xy, td.std_t
 
 
-def prediction_of(rec: np.void | np.ndarray) -> Prediction | None:
-    """The planner's input in a ``balls`` record: the selected ball's touchdown, or None."""
+def prediction_of(rec: np.void | np.ndarray, plane_z: float | None = None,
+                  workspace: Workspace | None = None) -> Prediction | None:
+    """The planner's input in a ``balls`` record: the selected ball's touchdown, or None; with
+    the catch plane ``plane_z`` [m] and the ``workspace``, also the next other ball's
+    touchdown time (``next_t``, adaptive carry) from the record's balls in flight to the
+    robot."""
+    if isinstance(rec, np.ndarray) and rec.ndim == 1:  # a (1,) staging record
+        rec = rec[0]
     if int(rec["selected"]) < 0 or not bool(rec["has_td"]):
         return None
+    next_t = None
+    if plane_z is not None and workspace is not None:
+        n = min(int(rec["n"]), MAX_TRACKS)
+        flying = phase_code(Phase.FLIGHT_TO_ROBOT)
+        ids, phases, pos, vel = rec["id"], rec["phase"], rec["pos"], rec["vel"]
+        balls = [(int(ids[i]), pos[i], vel[i]) for i in range(n) if int(phases[i]) == flying]
+        next_t = next_touchdown(balls, int(rec["selected"]), float(rec["t_frame"]), plane_z,
+                                workspace)
     return Prediction(int(rec["selected"]), float(rec["td_t"]),
-                      np.array(rec["td_pos"], dtype=float), np.array(rec["td_vel"], dtype=float))
+                      np.array(rec["td_pos"], dtype=float), np.array(rec["td_vel"], dtype=float),
+                      next_t)
 
 
 # -- events ----------------------------------------------------------------------------------

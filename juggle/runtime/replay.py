@@ -48,6 +48,7 @@ from juggle.runtime.logfiles import LogError, RunLog
 from juggle.runtime.records import BALLS, DECISION, DECISIONS, EVENT, FRAME, untext
 from juggle.tracking.events import PhaseEvent
 from juggle.tracking.metrics import trial_metrics
+from juggle.tracking.selection import Workspace
 from juggle.tracking.tracker import Tracker
 
 __all__ = ["TOLERANCE", "Difference", "PlannerComparison", "ReplayResult", "TrackerComparison",
@@ -244,6 +245,7 @@ def replay(run: RunLog, cfg: Config | None = None, *, overrides: Iterable[str] =
 
     diffs = _Diffs(max_differences)
     tracker = Tracker.from_config(cfg)
+    workspace = Workspace(np.array(cfg.catch.workspace))
     online = _online_planner(cfg) if planner_ok and calls else None
     staging = np.zeros(1, dtype=BALLS)
     predictions: dict[int, Prediction | None] = {}
@@ -303,7 +305,7 @@ def replay(run: RunLog, cfg: Config | None = None, *, overrides: Iterable[str] =
         if j is not None or seq in wanted:
             encode_balls(staging, out, seq, funnel)
             if seq in wanted:
-                predictions[seq] = prediction_of(staging[0])
+                predictions[seq] = prediction_of(staging[0], cfg.catch.plane_z, workspace)
         if j is not None:
             compared += 1
             found = _compare_balls(tracks[j], staging[0], tolerance)

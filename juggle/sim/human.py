@@ -14,8 +14,11 @@ throws miss the workspace, as the paper's did), the apex by ``apex_within``, the
 ``period_within`` (of which ``late_probability`` x ``late_delay`` are hesitations). The partner
 reacts to the robot: when a throw is due and its hand is empty (the robot's throw is late, or
 a ball fell), it waits for the next ball and throws it ``min_dwell`` after the catch, then
-keeps its rhythm from there. It never conjures a fresh ball (the scripted partner does, so that
-the ablations' schedules never stall): a dropped ball is the end of an attempt.
+keeps its rhythm from there. It catches at ``throw.target`` (where the robot aims) and throws
+from the other hand, ``release_offset`` beside it, carrying each caught ball across at
+``hand_speed``: one point for both would have a new throw meet the robot's ball coming down.
+It never conjures a fresh ball (the scripted partner does, so that the ablations' schedules
+never stall): a dropped ball is the end of an attempt.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 
 from juggle.config.partner import HumanPartnerConfig
 from juggle.config.schema import Config
-from juggle.sim.partner import PartnerThrow, ScriptedPartner
+from juggle.sim.partner import SPOT_SPACING, PartnerThrow, ScriptedPartner
 from juggle.tracking.synthetic import aim, flight_time_for_apex
 
 APEX_MIN_ABOVE_HAND = 0.3  # [m] the lowest throw a participant makes (above the hand)
@@ -61,12 +64,12 @@ class Participant:
 
 
 def population_centre(cfg: Config) -> np.ndarray:
-    """The population's preferred touchdown point (2,) [m]: ``td_centre`` or the workspace's
-    centroid (the polygon's area centroid)."""
+    """The population's preferred touchdown point (2,) [m]: ``td_centre`` or the area
+    centroid of ``partner.targets``."""
     h = cfg.partner.human
     if h.td_centre is not None:
         return np.array(h.td_centre, dtype=float)
-    p = np.array(cfg.catch.workspace, dtype=float)
+    p = np.array(cfg.partner.targets, dtype=float)
     x, y = p[:, 0], p[:, 1]
     xn, yn = np.roll(x, -1), np.roll(y, -1)
     cross = x * yn - xn * y
@@ -110,9 +113,22 @@ class HumanPartner(ScriptedPartner):
                                        else participant, balls)
         super().__init__(cfg, rng, 1.0 / self.person.period, t_first)
         self.human = cfg.partner.human
+        self.catch_point = self.origin  # where the robot aims (throw.target)
+        self.origin = self.origin + np.array(self.human.release_offset)  # the throwing hand
+        self.hand_speed = self.human.hand_speed
         self.fresh_balls = False
         self._waiting = False  # a throw was due with an empty hand
         self.caught_at: dict[int, float] = {}
+
+    def spot(self, k: int) -> np.ndarray:
+        """Where the k-th held ball waits (3,) [m]: k = 0 in the throwing hand, the others in
+        a row from it toward the catching hand (inside the partner's region, where the
+        tracker expects a held ball)."""
+        toward = self.catch_point - self.origin
+        n = float(np.linalg.norm(toward))
+        if k == 0 or n == 0.0:
+            return super().spot(k)
+        return self.origin + toward * (SPOT_SPACING * k / n)
 
     def receive(self, ball: int, t: float | None = None) -> None:
         """A ball arrives in the hand at time ``t`` [s] (None: at the start)."""

@@ -26,6 +26,7 @@ import numpy as np
 from juggle.config.schema import Config
 from juggle.tracking.synthetic import aim, point_in_workspace
 
+HAND_SPEED = 0.6  # [m/s] how fast the partner moves a held ball to its spot
 SPOT_SPACING = 0.09  # [m] between held balls (68 mm balls, a little air between them)
 SPOTS_PER_ROW = 3
 
@@ -100,12 +101,13 @@ class ScriptedPartner:
         self.plane_z = cfg.catch.plane_z
         self.flight_time = cfg.throw.flight_time
         self.drag_k = cfg.balls.drag_k
-        self.workspace = np.array(cfg.catch.workspace, dtype=float)
+        self.workspace = np.array(cfg.partner.targets, dtype=float)  # where it aims
         self.hand: list[int] = []  # balls held, the next to be thrown first
         self.next_time = t_first
         self.throws = 0
 
     fresh_balls = True  # an empty hand gets a fresh ball, so that the schedule never stalls
+    hand_speed = HAND_SPEED  # [m/s] how fast a held ball glides to its spot
 
     def receive(self, ball: int, t: float | None = None) -> None:
         """A ball arrives in the partner's hand at ``t`` [s] (caught from the robot, or a

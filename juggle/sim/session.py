@@ -34,6 +34,7 @@ import numpy as np
 from juggle.config.schema import Config
 from juggle.control import Controller, ControllerSettings
 from juggle.model.robot import RobotModel
+from juggle.planning.carry import next_touchdown
 from juggle.planning.library import attach_library
 from juggle.planning.online import OnlinePlanner, Prediction
 from juggle.planning.planner import Planner
@@ -285,8 +286,12 @@ class Session:
         prediction = None
         if out.selected is not None and out.selected_touchdown is not None:
             td = out.selected_touchdown
+            flying = [(b.id, b.position, b.velocity) for b in out.balls
+                      if b.phase is Phase.FLIGHT_TO_ROBOT]
             prediction = Prediction(out.selected, float(td.t), np.asarray(td.position),
-                                    np.asarray(td.velocity))
+                                    np.asarray(td.velocity),
+                                    next_touchdown(flying, out.selected, float(out.t),
+                                                   self.cfg.catch.plane_z, self.workspace))
         decision = self.online.update(now, prediction)
         if decision.plan is not None and decision.plan.trajectory is not None:
             traj = decision.plan.trajectory

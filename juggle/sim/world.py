@@ -15,7 +15,11 @@ this order:
 
 The pool holds the balls in play plus :data:`SPARE_BALLS` fresh ones. A pool ball is
 ``PARKED`` (out of play, hidden, gravity compensated), held by the ``PARTNER`` (gravity
-compensated, moved kinematically) or ``FREE`` (flying, in the funnel or on the floor). Every
+compensated, moved kinematically) or ``FREE`` (flying, in the funnel or on the floor). Only free
+balls take part in contacts: a held ball is in the partner's hand, not a sphere floating at the
+throw point that an arriving ball could bounce off or a ball just thrown could hit (before
+2026-12-21 held balls collided, and most of the simulated "ball-ball collisions" were such
+contacts in the partner's hand). Every
 partner throw gets a :class:`~juggle.sim.truth.ThrowRecord`; :attr:`World.on_decided` is called
 once with it when its outcome is decided.
 """
@@ -34,7 +38,6 @@ from juggle.sim.scene import SceneModel, build_scene, park_position
 from juggle.sim.truth import ThrowRecord
 
 PARKED, PARTNER, FREE = 0, 1, 2  # where a pool ball is
-HAND_SPEED = 0.6  # [m/s] how fast the partner moves a held ball to its spot
 FUNNEL_RADIUS = 0.05  # [m] a ball centre this close to the funnel origin sits in the funnel
 FLOOR_CONTACT = 0.01  # [m] above its radius: a ball this low lies on the floor
 PARK_DELAY = 0.5  # [s] a ball on the floor leaves play after this long
@@ -88,6 +91,11 @@ class World:
         self._region = (tuple(cfg.partner.region_min), tuple(cfg.partner.region_max))
         self._spots: list[list[float]] = []
         self.where = np.full(pool, PARKED)
+        geoms = np.asarray(self.scene.ball_geom)
+        self._contact_bits = (self.model.geom_contype[geoms].copy(),
+                              self.model.geom_conaffinity[geoms].copy())
+        self.model.geom_contype[geoms] = 0  # parked: no contacts
+        self.model.geom_conaffinity[geoms] = 0
         self._free: list[int] = []  # the balls in flight (where == FREE), ascending
         self._ball_of_geom: np.ndarray | None = None  # geom id -> pool ball, -1: not a ball
         self.on_floor_since = np.full(pool, np.nan)  # [s] since when a free ball lies low
@@ -246,7 +254,8 @@ class World:
                 self.partner.receive(fresh)
                 self._set_where(fresh, PARTNER)
                 self._place(fresh, self.partner.spot(0), np.zeros(3))
-        step = HAND_SPEED * self.dt
+        speed = self.partner.hand_speed
+        step = speed * self.dt
         qpos = self.data.qpos
         for k, ball in enumerate(self.partner.hand):
             spot = self._spot(k)
@@ -259,7 +268,7 @@ class World:
             if dist <= step:
                 self._place(ball, np.array(spot), np.zeros(3))
             else:
-                f, v = step / dist, HAND_SPEED / dist
+                f, v = step / dist, speed / dist
                 self._place(ball, np.array([x + gx * f, y + gy * f, z + gz * f]),
                             np.array([gx * v, gy * v, gz * v]))
 
@@ -274,6 +283,10 @@ class World:
         """Where ``ball`` is now (FREE, PARTNER, PARKED); keeps the list of free balls."""
         self.where[ball] = state
         self._free = np.flatnonzero(self.where == FREE).tolist()
+        g = int(self.scene.ball_geom[ball])
+        free = state == FREE  # held and parked balls touch nothing
+        self.model.geom_contype[g] = self._contact_bits[0][ball] if free else 0
+        self.model.geom_conaffinity[g] = self._contact_bits[1][ball] if free else 0
 
     def _place(self, ball: int, pos: np.ndarray, vel: np.ndarray) -> None:
         a, v = self.scene.ball_qpos[ball], self.scene.ball_qvel[ball]

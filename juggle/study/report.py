@@ -56,11 +56,12 @@ class Report:
 
 def build_report(logs: Sequence[StudyLog]) -> Report:
     """Tables I and II from the tracker's view and, where every log has one, the truth."""
-    t1 = {"tracked": table1([g.tracked for g in logs])}
+    ws = workspace_of(logs) if logs else None
+    t1 = {"tracked": table1([g.tracked for g in logs], ws)}
     t2 = {"tracked": table2([g.tracked for g in logs])}
     truths = [g.truth for g in logs if g.truth is not None]
     if truths and len(truths) == len(logs):
-        t1["truth"] = table1(truths)
+        t1["truth"] = table1(truths, ws)
         t2["truth"] = table2(truths)
     return Report(t1, t2, len({g.participant for g in logs}))
 
@@ -99,7 +100,8 @@ def print_report(report: Report, console: Any) -> None:
 
     t = Table(title=f"Table I: success and min-max across {report.participants} participants",
               show_lines=False)
-    for col in ("balls", "view", "success [%]", "max streak", "attempts", "throws"):
+    for col in ("balls", "view", "success [%]", "max streak", "attempts", "throws",
+                "in workspace [%]"):
         t.add_column(Text(col))
     for cond in sorted(report.table1["tracked"]):
         for view, rows in report.table1.items():
@@ -109,12 +111,15 @@ def print_report(report: Report, console: Any) -> None:
             t.add_row(str(cond), view,
                       f"{_f(r['success'])} ({_f(r['success_min'])}-{_f(r['success_max'])})",
                       f"{r['max_streak']} ({r['max_streak_min']}-{r['max_streak_max']})",
-                      str(r["attempts"]), str(r["throws"]))
+                      str(r["attempts"]), str(r["throws"]), _f(r.get("in_workspace", math.nan)))
         p = PAPER_TABLE1.get(cond)
         if p is not None:
             t.add_row(str(cond), "paper", f"{p[0]} ({p[1]}-{p[2]})", f"{p[3]} ({p[4]}-{p[5]})",
-                      str(p[6]), str(p[7]))
+                      str(p[6]), str(p[7]), "-")
     console.print(t)
+    console.print("in workspace: the partners' throws that came down in catch.workspace (the "
+                  "truth: their targets; tracked: the flight fits); the rest are drops whatever "
+                  "the robot does, so it bounds the success.")
     t2 = Table(title=f"Table II: the partners' throws (± std across {report.participants} "
                "participants, or of all throws pooled)")
     for col in ("setting", "view", "period [s]", "TD variability [m]", "height [m]"):

@@ -29,6 +29,7 @@ from juggle.tracking.attempts import Attempt, scored, split_attempts
 from juggle.tracking.events import PhaseEvent
 from juggle.tracking.metrics import cycles_of, streaks, td_variability
 from juggle.tracking.phases import Phase
+from juggle.tracking.selection import Workspace
 
 
 @dataclass(frozen=True)
@@ -115,9 +116,26 @@ def _rate(ok: Sequence[bool]) -> float:
     return sum(ok) / len(ok) if ok else math.nan
 
 
-def table1(sessions: Sequence[SessionThrows]) -> dict[int, dict[str, float]]:
+def in_workspace(throws: Sequence[Throw], workspace: np.ndarray | None) -> float:
+    """Share [%] of ``throws`` whose touchdown (x, y) lies in the ``workspace`` polygon (V, 2)
+    [m], of those with a known touchdown (NaN without a workspace or touchdowns). Every throw
+    outside is a drop whatever the robot does (the paper: "any drop, including cases where the
+    human throw missed the robot's reachable workspace, counts as a failure"), so this is the
+    highest cycle success the partners' throws allow."""
+    if workspace is None:
+        return math.nan
+    ws = Workspace(np.asarray(workspace, dtype=float))
+    known = [t.touchdown for t in throws if math.isfinite(t.touchdown[0])]
+    if not known:
+        return math.nan
+    return 100.0 * sum(ws.contains(float(x), float(y)) for x, y in known) / len(known)
+
+
+def table1(sessions: Sequence[SessionThrows],
+           workspace: np.ndarray | None = None) -> dict[int, dict[str, float]]:
     """Table I per condition: success [%] with min and max over participants, max streak with
-    min and max, attempts, throws, participants."""
+    min and max, attempts, throws, participants; with the ``workspace`` polygon (V, 2) [m]
+    also ``in_workspace``, the share of throws that came down in it (:func:`in_workspace`)."""
     out = {}
     for cond in sorted({s.condition for s in sessions}):
         group = [s for s in sessions if s.condition == cond]
@@ -136,6 +154,7 @@ def table1(sessions: Sequence[SessionThrows]) -> dict[int, dict[str, float]]:
             "attempts": sum(len(s.attempts) for s in group),
             "throws": len(pooled),
             "participants": len({s.participant for s in group}),
+            "in_workspace": in_workspace([t for s in group for t in s.throws], workspace),
         }
     return out
 

@@ -3,8 +3,11 @@
 An attempt runs until a drop: with one ball every catch-and-return cycle is an attempt of its
 own (Table I: 320 attempts, 320 throws); with more balls the cycles run on until one fails,
 and that failure ends the attempt. Cycles that had already started when the failing one ended
-(the balls still in the air after the drop) belong to the same attempt; the next attempt
-begins with the first cycle that starts after it. The first ``discard`` attempts of a
+(the balls still in the air after the drop) belong to the same attempt, and so do those that
+start within :data:`ATTEMPT_GRACE` of it (a throw already under way when the drop was seen:
+the tracker's release and drop times are a frame or two off the truth's, and a partner does
+not start a new attempt before picking the dropped ball up); the next attempt begins with the
+first cycle that starts later. The first ``discard`` attempts of a
 condition are warm-up and not scored (the paper: 10 of 50 / 20 / 50).
 
 Works on the tracker's :class:`~juggle.tracking.metrics.Cycle` values (all a lab has) and on
@@ -18,6 +21,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from juggle.tracking.metrics import streaks
+
+ATTEMPT_GRACE = 0.5  # [s] a cycle starting this soon after the drop is still the drop's attempt
 
 
 class _CycleLike(Protocol):
@@ -57,7 +62,7 @@ def split_attempts(cycles: Sequence[_CycleLike], balls: int) -> list[Attempt]:
     current: list[_CycleLike] = []
     ends_at: float | None = None  # the failure that ends the current attempt
     for c in ordered:
-        if ends_at is not None and c.t_start >= ends_at:
+        if ends_at is not None and c.t_start >= ends_at + ATTEMPT_GRACE:
             out.append(Attempt(len(out) + 1, tuple(current)))
             current, ends_at = [], None
         current.append(c)

@@ -130,7 +130,7 @@ def partner_throw(rng: np.random.Generator, cfg: Config, t0: float, k: float = 0
     """A throw from near the partner's hand into the workspace with an apex drawn from ``apex``
     [m] above the floor."""
     origin = np.array(cfg.throw.target) + rng.uniform(-0.08, 0.08, 3) * (1.0, 1.0, 0.5)
-    xy = point_in_workspace(rng, np.array(cfg.catch.workspace))
+    xy = point_in_workspace(rng, np.array(cfg.partner.targets))
     target = np.array([xy[0], xy[1], cfg.catch.plane_z])
     t_f = flight_time_for_apex(origin[2], rng.uniform(*apex), cfg.catch.plane_z)
     v0 = aim(origin, target, t_f, k)

@@ -105,8 +105,9 @@ def test_create_all_refuses_a_table_that_exists(table):
 
 # -- a writer in another process ---------------------------------------------------------------
 
-SLOT_READS = 20_000  # the reader stops after these (and enough distinct records) ...
-SLOT_SECONDS = 1.5  # ... or after this long, whichever first
+SLOT_READS = 20_000  # the reader stops after at least these reads and SLOT_DISTINCT
+SLOT_DISTINCT = 200  # distinct records (the writer really ran beside it) ...
+SLOT_SECONDS = 60.0  # ... or after this long (a machine so loaded fails the distinct count)
 RING_RECORDS = 100_000
 RING_CAPACITY = 64
 
@@ -137,10 +138,16 @@ def test_slot_between_processes_is_never_torn():
         got = []
         nones_after_first = 0
         deadline = time.monotonic() + SLOT_SECONDS
-        for _ in range(SLOT_READS):
+        reads, distinct, last = 0, 0, -1
+        while reads < SLOT_READS or distinct < SLOT_DISTINCT:
+            reads += 1
             rec = reader.read()  # the previous copy again when every try overlapped a write
             if rec is not None:
-                got.append(rec)
+                new = int(rec["seq"]) != last
+                if reads <= SLOT_READS or new:  # past SLOT_READS only new ones (memory)
+                    got.append(rec)
+                if new:
+                    distinct, last = distinct + 1, int(rec["seq"])
             elif got:
                 nones_after_first += 1  # a torn stamp read as 0 (struct writes byte-wise)
             if time.monotonic() > deadline:
@@ -155,7 +162,7 @@ def test_slot_between_processes_is_never_torn():
     assert nones_after_first == 0  # once there is a record, a read always gives one
     seqs = records["seq"].astype(np.int64)
     assert (np.diff(seqs) >= 0).all()  # never backwards
-    assert len(np.unique(seqs)) >= 200
+    assert len(np.unique(seqs)) >= SLOT_DISTINCT
     assert final == done.value and seqs[-1] <= final
 
 

@@ -30,7 +30,7 @@ def test_the_lattice_covers_the_workspace_polygon():
     ws = np.array(CFG.catch.workspace)
     pts = lib_.lattice(ws, 1.0, 0.05)
     assert pts.shape[1] == 3 and np.all(pts[:, 2] == 1.0)
-    assert 120 <= len(pts) <= 200  # the polygon's area (~0.37 m^2) / (5 cm)^2
+    assert 180 <= len(pts) <= 260  # the polygon's area (~0.54 m^2) / (5 cm)^2
     from juggle.tracking.selection import Workspace
 
     w = Workspace(ws)

@@ -183,3 +183,28 @@ def test_a_late_plan_is_withdrawn_when_too_late_or_when_it_steps_the_torque(plan
     step = online.setpoint_jump(t0 + 0.05 + period, kp, kd).max()
     assert step > 0
     assert late(0.05, jump_max=0.5 * step) and not late(0.05, jump_max=2.0 * step)
+
+
+def test_adaptive_carry_shortens_the_carry_when_the_next_ball_is_close(planner, robot):
+    """With planner.carry_min the catch releases sooner when another ball lands close behind;
+    without it (the default) the plan is the same as without a next ball."""
+    cfg = load_config(overrides=("planner.carry_min=0.25",))
+    online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+    p = cfg.planner
+    t_next = 0.7 + 0.3 + p.follow_through + p.next_approach  # room for a 0.3 s carry
+    d = online.update(0.0, Prediction(1, 0.7, np.array([0.5, 0.1, cfg.catch.plane_z]),
+                                      next_t=t_next))
+    assert d.plan is not None and d.plan.ok
+    assert d.plan.problem.carry_time == pytest.approx(0.3)
+    traj = d.plan.trajectory
+    assert traj.t_release - traj.t_catch == pytest.approx(0.3)
+    # a replan of the same ball with the next one gone keeps the shorter carry
+    now = 1.0 / p.rate_hz + 0.001
+    d = online.update(now, Prediction(1, 0.7, np.array([0.505, 0.1, cfg.catch.plane_z])))
+    assert d.plan is not None and d.plan.problem.carry_time == pytest.approx(0.3)
+    default = OnlinePlanner(planner, CFG)  # carry_min: null
+    d = default.update(0.0, Prediction(1, 0.7, np.array([0.5, 0.1, CFG.catch.plane_z]),
+                                       next_t=t_next))
+    assert d.plan.problem.carry_time is None
+    traj = d.plan.trajectory
+    assert traj.t_release - traj.t_catch == pytest.approx(CFG.planner.carry_time)

@@ -180,6 +180,8 @@ def test_too_little_time_fails_without_a_trajectory(planner):
         ({"qd0": np.array([50.0, 0.0, 0.0, 0.0])}, "start speed of joint 1 = 50.000"),
         ({"target": np.array([np.nan, 0.0, 1.0])}, "target = [nan  0.  1.]: not finite"),
         ({"qdd0": np.zeros(3)}, "qdd0 has 3 values, expected 4"),
+        ({"carry_time": np.nan}, "carry_time = nan: expected a time in (0.05, 2] s"),
+        ({"carry_time": 0.01}, "carry_time = 0.01: expected a time"),
     ],
 )
 def test_bad_problems_fail_with_the_field_named(planner, change, message):

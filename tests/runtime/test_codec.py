@@ -385,3 +385,31 @@ def test_a_long_outcome_is_cut():
     rec = staging(THROW)
     codec.encode_throw(rec, r)
     assert untext(wire(rec)["outcome"]) == "o" * 24
+
+
+def test_the_next_balls_touchdown_from_a_record_is_the_sessions():
+    """The planning process (and the replay) read the next ball's touchdown time from the
+    ``balls`` record exactly as the lockstep session computes it from the tracker's states."""
+    from juggle.planning.carry import next_touchdown
+    from juggle.tracking.ballistics import Touchdown
+    from juggle.tracking.selection import Workspace
+
+    ws = Workspace(np.array([[0.0, -1.0], [1.0, -1.0], [1.0, 1.0], [0.0, 1.0]]))
+
+    def flying(i, z, vx):
+        return BallState(i, Phase.FLIGHT_TO_ROBOT, 0.0, True, np.array([0.5, 0.0, z]),
+                         np.array([vx, 0.0, 0.0]), np.full(3, 0.001), 0.0, None)
+
+    held = BallState(9, Phase.HELD_BY_HUMAN, 0.0, True, np.array([0.5, 0.0, 3.0]), np.zeros(3),
+                     np.full(3, 0.001), 0.0, None)
+    balls = (flying(1, 1.3, 0.0), flying(2, 1.6, 0.0), flying(3, 1.2, 9.0), held)
+    td = Touchdown(2.5, np.array([0.5, 0.0, 1.0]), np.zeros(3), np.zeros(2), 0.01)
+    out = TrackerOutput(2.0, True, balls, (), 1, td)
+    rec = staging(BALLS)
+    codec.encode_balls(rec, out, 4, None)
+    pred = codec.prediction_of(rec, 1.0, ws)
+    expect = next_touchdown([(b.id, b.position, b.velocity) for b in balls[:3]], 1, 2.0, 1.0,
+                            ws)
+    assert pred is not None and pred.next_t == expect
+    assert expect == pytest.approx(2.0 + np.sqrt(2 * 0.6 / 9.81))  # ball 2 (3 lands outside)
+    assert codec.prediction_of(rec[0]).next_t is None  # without the plane and the workspace

@@ -76,6 +76,34 @@ def test_an_empty_hand_waits_for_the_robots_ball():
     assert partner.throw(5.4 + dwell, fresh=7).ball == 0  # never a fresh ball
 
 
+def test_throws_leave_from_the_other_hand_beside_the_robots_aim():
+    """The partner catches where the robot aims and throws from release_offset beside it (the
+    scripted partner throws from the aim itself); an offset outside the partner's region is a
+    configuration error naming the setting."""
+    from juggle.config.fields import ConfigError
+
+    partner = HumanPartner(HUMAN, np.random.default_rng(0), 3, participant=1)
+    offset = np.array(HUMAN.partner.human.release_offset)
+    np.testing.assert_allclose(partner.catch_point, HUMAN.throw.target)
+    np.testing.assert_allclose(partner.spot(0), np.array(HUMAN.throw.target) + offset)
+    assert np.linalg.norm(offset) == pytest.approx(0.25, abs=0.01)
+    partner.receive(0)
+    th = partner.throw(1.0)
+    np.testing.assert_allclose(th.origin, np.array(HUMAN.throw.target) + offset)
+    assert partner.hand_speed == HUMAN.partner.human.hand_speed
+    lo, hi = np.array(HUMAN.partner.region_min), np.array(HUMAN.partner.region_max)
+    for k in range(4):  # held balls wait between the hands, inside the partner's region
+        s = partner.spot(k)
+        assert np.all(s >= lo) and np.all(s <= hi)
+        if k:
+            assert np.linalg.norm(s - partner.spot(k - 1)) == pytest.approx(0.09)
+    scripted = ScriptedPartner(load_config(), np.random.default_rng(0), 1.0)
+    np.testing.assert_allclose(scripted.spot(0), HUMAN.throw.target)
+    with pytest.raises(ConfigError, match=r"partner\.human\.release_offset.*partner region"):
+        load_config(overrides=("partner.model=human", "partner.human.release_offset=[0,1,0]"))
+    load_config(overrides=("partner.human.release_offset=[0,1,0]",))  # scripted: not used
+
+
 def test_the_factory_and_the_protocol_settings():
     assert type(make_partner(load_config(), np.random.default_rng(0), 3)) is ScriptedPartner
     assert isinstance(make_partner(HUMAN, np.random.default_rng(0), 3), HumanPartner)

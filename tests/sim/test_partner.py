@@ -35,10 +35,10 @@ def test_default_frequency():
     assert default_frequency(cfg, 3) == 0.7
 
 
-def test_targets_uniform_in_the_workspace(rng):
+def test_targets_uniform_in_the_partners_target_region(rng):
     no_drag = load_config(None, ["balls.drag_coefficient=0"])  # aims in closed form: fast
     partner = ScriptedPartner(no_drag, rng, frequency=1.0, t_first=0.0)
-    poly = np.array(CFG.catch.workspace)
+    poly = np.array(CFG.partner.targets)
     targets = []
     for k in range(4000):
         partner.receive(0)

@@ -92,3 +92,42 @@ def test_visible_positions_exclude_parked_balls(played):
         assert not np.any(np.all(visible == ball0, axis=1))  # ball 0 is not seen any more
     assert w.where[0] == PARKED and w.where[1] == PARTNER  # a fresh ball filled the hand
     np.testing.assert_array_equal(w.visible_positions(), [w.ball_position(1)])
+
+
+def _drop_onto_held_ball(robot, held_is_free):
+    """Ball 0 falls from 0.3 m onto ball 1, which is held by the partner (or, as a control,
+    floats free at the same place); returns ball 0's record and ball 1's shift [m]. The place
+    is outside the partner's region, so that the falling ball is not taken into the hand."""
+    from juggle.sim.truth import ThrowRecord
+
+    w = World(CFG, robot, 2, True, np.random.default_rng(5), frequency=0.01, throws=1)
+    spot = np.array([0.9, 0.0, 1.0])
+    w._place(1, spot, np.zeros(3))  # held (kinematic), wherever the simulation puts it
+    if held_is_free:
+        w.partner.hand.remove(1)
+        w._set_where(1, FREE)  # gravity compensated still: it floats where it is
+    w.partner.hand.remove(0)
+    w._set_where(0, FREE)
+    w.model.body_gravcomp[w.scene.ball_body[0]] = 0.0
+    w._place(0, spot + np.array([0.0, 0.0, 0.3]), np.zeros(3))
+    rec = ThrowRecord(0, 0.0, 0, spot, 1.0)
+    w.active[0] = rec
+    for _ in range(300):  # 0.3 s: through the held ball's place and below it
+        w.set_torque(np.zeros(4))
+        w.physics_step()
+    return rec, float(np.linalg.norm(w.ball_position(1) - spot))
+
+
+def test_a_held_ball_takes_no_part_in_contacts(robot):
+    """An arriving ball does not bounce off a ball in the partner's hand (it is in the hand,
+    not a sphere floating at the throw point); the same two balls both free do collide."""
+    rec, shift = _drop_onto_held_ball(robot, held_is_free=False)
+    assert rec.outcome is None  # still in play: it fell past the held ball's place
+    assert not rec.collided and shift < 1e-9
+    held = np.asarray(World(CFG, robot, 2, True, np.random.default_rng(5)).scene.ball_geom)
+    rec, shift = _drop_onto_held_ball(robot, held_is_free=True)
+    assert rec.collided and shift > 1e-3 and rec.outcome is None
+    w = World(CFG, robot, 2, True, np.random.default_rng(5))
+    geoms = np.asarray(w.scene.ball_geom)
+    assert not w.model.geom_contype[geoms].any()  # held and parked: no contact bits
+    assert np.array_equal(held, geoms)

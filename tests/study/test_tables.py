@@ -53,3 +53,11 @@ def test_one_ball_has_no_period_and_unknown_touchdowns_are_left_out():
     row = table2([s])[1]["pooled"]
     assert math.isnan(row["period_mean"])
     assert row["td_variability"] == pytest.approx(0.1)
+
+
+def test_in_workspace_is_the_share_of_touchdowns_in_the_polygon():
+    square = np.array([[0.0, -0.5], [1.0, -0.5], [1.0, 0.5], [0.0, 0.5]])
+    td = [(0.5, 0.0), (1.5, 0.0), (0.2, 0.4), (math.nan, math.nan)]  # the unknown left out
+    s = session_throws(1, 1, throws([0, 5, 10, 15], [True, False, True, False], td), discard=0)
+    assert table1([s], square)[1]["in_workspace"] == pytest.approx(100 * 2 / 3)
+    assert math.isnan(table1([s])[1]["in_workspace"])  # no workspace given

@@ -18,10 +18,11 @@ def test_one_ball_every_cycle_is_an_attempt():
 def test_more_balls_run_until_a_drop_with_the_balls_still_in_the_air():
     cycles = [cyc(0, 3, True), cyc(1, 4, True), cyc(2, 2.5, False),  # the drop at 2.5
               cyc(2.2, 5, True),  # thrown before the drop: the same attempt
+              cyc(2.51, 4.7, True),  # under way as the drop was seen: the same attempt
               cyc(8, 11, True), cyc(9, 9.5, False), cyc(12, 15, True)]
     a = split_attempts(cycles, 3)
-    assert [x.throws for x in a] == [4, 2, 1]
-    assert [x.successes for x in a] == [3, 1, 1]
+    assert [x.throws for x in a] == [5, 2, 1]
+    assert [x.successes for x in a] == [4, 1, 1]
     assert [x.dropped for x in a] == [True, True, False]  # the last one ended on the stop
 
 

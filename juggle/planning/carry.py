@@ -1,0 +1,78 @@
+"""How long to carry a caught ball: shorter when the next ball is close behind (adaptive carry).
+
+The paper carries every ball for a fixed time (``planner.carry_time``, 0.4 s) and names the
+consequence (section V): "successful operation requires a vacant phase exceeding a minimum
+duration tau_min between successive interactions". With a human partner the gaps between
+touchdowns scatter (Table II: a 3-ball period of 1.19 +/- 0.35 s pooled), and a ball that lands
+while the arm still carries the previous one, or runs its follow-through, is lost however good
+the plan: at the human-like partner's 3-ball condition most of the robot's own failures were
+such balls (no plan ever reached the arm; BENCHMARKS.md 2026-12-21).
+
+With ``planner.carry_min`` set, a new catch carries only as long as leaves the next ball
+``planner.next_approach`` seconds of approach after the follow-through:
+
+    carry = clip(t_next - t_catch - follow_through - next_approach, carry_min, carry_time)
+
+rounded down to ``CARRY_STEP`` (so that replans of one ball do not chase every new prediction of
+the next). ``t_next`` is the earliest predicted touchdown, inside the workspace, of another ball
+in flight to the robot (:func:`next_touchdown`), from the tracker's states. Times [s].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from juggle.tracking.selection import Workspace
+
+CARRY_STEP = 0.05  # [s] carry times are multiples of this (the longest excepted)
+GRAVITY = 9.81  # [m/s^2]
+
+
+def plane_crossing(p: np.ndarray, v: np.ndarray, plane_z: float) -> float | None:
+    """Time [s] from now until a ball at ``p`` (3,) [m] moving at ``v`` (3,) [m/s] falls
+    through the plane ``z = plane_z`` [m] (gravity only: drag delays it by a few ms over the
+    last metre), or None if it does not come down through it."""
+    z, vz = float(p[2]) - plane_z, float(v[2])
+    disc = vz * vz + 2.0 * GRAVITY * z
+    if not (math.isfinite(disc) and disc >= 0.0):
+        return None
+    t = (vz + math.sqrt(disc)) / GRAVITY  # the later root: coming down
+    return t if t > 0.0 else None
+
+
+def next_touchdown(balls: Iterable[tuple[int, np.ndarray, np.ndarray]], selected: int | None,
+                   now: float, plane_z: float, workspace: Workspace) -> float | None:
+    """The earliest touchdown time [s] of a ball other than ``selected`` among ``balls``
+    (id, position (3,) [m], velocity (3,) [m/s]: the balls in flight to the robot), counting
+    only those that come down inside ``workspace``; None if there is none."""
+    best: float | None = None
+    for ball_id, p, v in balls:
+        if ball_id == selected:
+            continue
+        dt = plane_crossing(p, v, plane_z)
+        if dt is None:
+            continue
+        x, y = float(p[0] + v[0] * dt), float(p[1] + v[1] * dt)
+        if not workspace.contains(x, y):
+            continue
+        if best is None or now + dt < best:
+            best = now + dt
+    return best
+
+
+def choose_carry(t_catch: float, t_next: float | None, carry_time: float,
+                 carry_min: float | None, follow_through: float,
+                 next_approach: float) -> float:
+    """The carry time [s] for a catch at ``t_catch`` [s] with the next ball down at
+    ``t_next`` [s] (None: none seen): ``carry_time`` unless adaptive carry is on
+    (``carry_min`` not None) and the next ball is close (module documentation)."""
+    if carry_min is None or t_next is None or not math.isfinite(t_next):
+        return carry_time
+    room = t_next - t_catch - follow_through - next_approach
+    if room >= carry_time:
+        return carry_time
+    stepped = math.floor(room / CARRY_STEP + 1e-9) * CARRY_STEP
+    return round(max(carry_min, min(carry_time, stepped)), 6)
