@@ -1,0 +1,81 @@
+"""How close two balls in flight come: the clearance model of collision-aware throwing (issue 17).
+
+The paper names ball-ball collisions as the failure that shapes its results (section IV-B: at
+0.5 Hz "robot and partner throw simultaneously, causing opposing ballistic trajectories to cross
+the workspace center at the same time") and leaves them. Planning around them starts with the
+distance between the robot's thrown ball and every other ball's predicted path.
+
+Two balls in free flight under the same gravity have a relative motion that is a straight line
+at constant velocity: in ``p_a(t) - p_b(t)`` the ``g t^2 / 2`` terms leave only a part linear in
+``t``. Their closest approach over the time both are in flight is therefore the distance of a
+line from the origin, in closed form (:func:`closest_approach`). Air drag bends that line by a
+few millimetres over a flight of a second (balls.drag_k ~ 0.01 1/m), well inside the margins of
+:func:`required_clearance`.
+
+Positions [m], velocities [m/s], times [s]; gravity along -z.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s^2]
+
+
+@dataclass(frozen=True)
+class BallPath:
+    """A ball in free flight: at time ``t0`` at ``p0`` (3,) with velocity ``v0`` (3,), until
+    ``t_end`` (it is caught, lands or leaves the scene then)."""
+
+    t0: float
+    p0: np.ndarray
+    v0: np.ndarray
+    t_end: float
+
+    def position(self, t: float) -> np.ndarray:
+        """(3,) position at time ``t`` (extrapolated outside [t0, t_end])."""
+        dt = t - self.t0
+        return self.p0 + self.v0 * dt + 0.5 * GRAVITY * dt * dt
+
+    def _linear(self) -> tuple[np.ndarray, np.ndarray]:
+        """(c0, c1) with ``position(t) = c0 + c1 t + g t^2 / 2`` (3,) each."""
+        t0 = self.t0
+        c1 = self.v0 - GRAVITY * t0
+        c0 = self.p0 - self.v0 * t0 + 0.5 * GRAVITY * t0 * t0
+        return c0, c1
+
+
+def closest_approach(a: BallPath, b: BallPath) -> tuple[float, float]:
+    """The least centre distance [m] of ``a`` and ``b`` while both fly, and when [s]; (inf,
+    nan) if their flight times do not overlap."""
+    ts, te = max(a.t0, b.t0), min(a.t_end, b.t_end)
+    if not te >= ts:
+        return math.inf, math.nan
+    (a0, a1), (b0, b1) = a._linear(), b._linear()
+    r0, r1 = a0 - b0, a1 - b1  # relative position r0 + r1 t: gravity cancels
+    speed2 = float(r1 @ r1)
+    t = ts if speed2 == 0.0 else min(max(-float(r0 @ r1) / speed2, ts), te)
+    return float(np.linalg.norm(r0 + r1 * t)), float(t)
+
+
+def clearance(path: BallPath, others: Iterable[BallPath]) -> tuple[float, float]:
+    """The closest approach [m] of ``path`` to any of ``others``, and when [s] ((inf, nan)
+    without an overlap)."""
+    best = (math.inf, math.nan)
+    for other in others:
+        d = closest_approach(path, other)
+        if d[0] < best[0]:
+            best = d
+    return best
+
+
+def required_clearance(radius: float, std_a: float, std_b: float, margin: float,
+                       k: float = 2.0) -> float:
+    """The centre distance [m] two balls of ``radius`` [m] must keep: touching at ``2 radius``,
+    plus ``k`` standard deviations of their predictions' combined position uncertainty
+    (``std_a``, ``std_b`` [m]), plus a ``margin`` [m]."""
+    return 2.0 * radius + k * math.hypot(std_a, std_b) + margin
