@@ -52,7 +52,10 @@ def run(node: Node) -> None:
     kp, kd = np.asarray(cfg.control.kp), np.asarray(cfg.control.kd)
     period = 1.0 / cfg.control.rate_hz  # a late plan reaches the arm at the next tick
     balls = node.reader("balls")
-    plane_z, workspace = cfg.catch.plane_z, Workspace(np.array(cfg.catch.workspace))
+    # the next ball's touchdown only for adaptive carry (prediction_of reads it then)
+    adaptive = cfg.planner.carry_min is not None
+    plane_z = cfg.catch.plane_z if adaptive else None
+    workspace = Workspace(np.array(cfg.catch.workspace)) if adaptive else None
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
     solves, m2p = Window(500), Window(500)
     calls, plan_times = 0, deque(maxlen=50)

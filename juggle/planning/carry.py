@@ -25,41 +25,33 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from juggle.tracking.ballistics import crossing
 from juggle.tracking.selection import Workspace
 
 CARRY_STEP = 0.05  # [s] carry times are multiples of this (the longest excepted)
-GRAVITY = 9.81  # [m/s^2]
-
-
-def plane_crossing(p: np.ndarray, v: np.ndarray, plane_z: float) -> float | None:
-    """Time [s] from now until a ball at ``p`` (3,) [m] moving at ``v`` (3,) [m/s] falls
-    through the plane ``z = plane_z`` [m] (gravity only: drag delays it by a few ms over the
-    last metre), or None if it does not come down through it."""
-    z, vz = float(p[2]) - plane_z, float(v[2])
-    disc = vz * vz + 2.0 * GRAVITY * z
-    if not (math.isfinite(disc) and disc >= 0.0):
-        return None
-    t = (vz + math.sqrt(disc)) / GRAVITY  # the later root: coming down
-    return t if t > 0.0 else None
+_NO_COV = [0.0, 0.0, 0.0]  # the crossing's uncertainty is not needed here
 
 
 def next_touchdown(balls: Iterable[tuple[int, np.ndarray, np.ndarray]], selected: int | None,
                    now: float, plane_z: float, workspace: Workspace) -> float | None:
     """The earliest touchdown time [s] of a ball other than ``selected`` among ``balls``
     (id, position (3,) [m], velocity (3,) [m/s]: the balls in flight to the robot), counting
-    only those that come down inside ``workspace``; None if there is none."""
+    only those that come down inside ``workspace``; None if there is none. The crossing is the
+    drag-free one of :func:`~juggle.tracking.ballistics.crossing` (drag delays it by a few ms
+    over the last metre), from the states alone, so that the session and the planning process
+    (which has only the ``balls`` record) get the same time."""
     best: float | None = None
     for ball_id, p, v in balls:
         if ball_id == selected:
             continue
-        dt = plane_crossing(p, v, plane_z)
-        if dt is None:
+        td = crossing(now, [float(x) for x in p], [float(x) for x in v], _NO_COV, _NO_COV,
+                      _NO_COV, None, plane_z)
+        if td is None or not math.isfinite(td.t) or td.t <= now:
             continue
-        x, y = float(p[0] + v[0] * dt), float(p[1] + v[1] * dt)
-        if not workspace.contains(x, y):
+        if not workspace.contains(float(td.position[0]), float(td.position[1])):
             continue
-        if best is None or now + dt < best:
-            best = now + dt
+        if best is None or td.t < best:
+            best = td.t
     return best
 
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s^2]
+from juggle.tracking.ballistics import GRAVITY
 
 
 @dataclass(frozen=True)

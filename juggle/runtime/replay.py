@@ -245,7 +245,9 @@ def replay(run: RunLog, cfg: Config | None = None, *, overrides: Iterable[str] =
 
     diffs = _Diffs(max_differences)
     tracker = Tracker.from_config(cfg)
-    workspace = Workspace(np.array(cfg.catch.workspace))
+    adaptive = cfg.planner.carry_min is not None  # the next ball's touchdown, as live
+    plane_z = cfg.catch.plane_z if adaptive else None
+    workspace = Workspace(np.array(cfg.catch.workspace)) if adaptive else None
     online = _online_planner(cfg) if planner_ok and calls else None
     staging = np.zeros(1, dtype=BALLS)
     predictions: dict[int, Prediction | None] = {}
@@ -305,7 +307,7 @@ def replay(run: RunLog, cfg: Config | None = None, *, overrides: Iterable[str] =
         if j is not None or seq in wanted:
             encode_balls(staging, out, seq, funnel)
             if seq in wanted:
-                predictions[seq] = prediction_of(staging[0], cfg.catch.plane_z, workspace)
+                predictions[seq] = prediction_of(staging[0], plane_z, workspace)
         if j is not None:
             compared += 1
             found = _compare_balls(tracks[j], staging[0], tolerance)

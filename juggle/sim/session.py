@@ -286,12 +286,14 @@ class Session:
         prediction = None
         if out.selected is not None and out.selected_touchdown is not None:
             td = out.selected_touchdown
-            flying = [(b.id, b.position, b.velocity) for b in out.balls
-                      if b.phase is Phase.FLIGHT_TO_ROBOT]
+            next_t = None
+            if self.cfg.planner.carry_min is not None:  # adaptive carry needs the next ball
+                flying = [(b.id, b.position, b.velocity) for b in out.balls
+                          if b.phase is Phase.FLIGHT_TO_ROBOT]
+                next_t = next_touchdown(flying, out.selected, float(out.t),
+                                        self.cfg.catch.plane_z, self.workspace)
             prediction = Prediction(out.selected, float(td.t), np.asarray(td.position),
-                                    np.asarray(td.velocity),
-                                    next_touchdown(flying, out.selected, float(out.t),
-                                                   self.cfg.catch.plane_z, self.workspace))
+                                    np.asarray(td.velocity), next_t)
         decision = self.online.update(now, prediction)
         if decision.plan is not None and decision.plan.trajectory is not None:
             traj = decision.plan.trajectory

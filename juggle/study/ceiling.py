@@ -12,7 +12,8 @@ the region the arm can catch in is impossible whatever the planner does. Two mea
   Table II's height) - the region the arm can catch in at all, larger than ``catch.workspace``
   at the rear and the sides, not at the front.
 
-:func:`share_inside` of the first in a polygon is the ceiling for that polygon.
+:func:`~juggle.tracking.selection.share_inside` of the first in a polygon is the ceiling for
+that polygon.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 
 from juggle.config.schema import Config
 from juggle.sim.human import condition_index, draw_participant
-from juggle.tracking.selection import Workspace
+from juggle.tracking.ballistics import GRAVITY
 from juggle.tracking.synthetic import aim, flight_time_for_apex
 
 
@@ -37,14 +38,6 @@ def population_touchdowns(cfg: Config, balls: int, participants: int = 500,
         p = draw_participant(cfg, pid, balls)
         out.append(p.td_centre + rng.normal(size=(throws, 2)) * p.td_sigma)
     return np.concatenate(out) if out else np.zeros((0, 2))
-
-
-def share_inside(points: np.ndarray, polygon: np.ndarray) -> float:
-    """Fraction of ``points`` (N, 2) [m] inside the convex ``polygon`` (V, 2) [m]."""
-    ws = Workspace(np.asarray(polygon, dtype=float))
-    if len(points) == 0:
-        return float("nan")
-    return float(np.mean([ws.contains(float(x), float(y)) for x, y in points]))
 
 
 @dataclass(frozen=True)
@@ -96,7 +89,7 @@ def reach_scan(planner, cfg: Config, xs: np.ndarray, ys: np.ndarray, lead: float
         for j, y in enumerate(ys):
             c = np.array([x, y, cfg.catch.plane_z])
             v0 = aim(origin, c, flight, cfg.balls.drag_k)
-            incoming = v0 + np.array([0.0, 0.0, -9.81 * flight])
+            incoming = v0 + GRAVITY * flight
             problem = CatchThrowProblem(0.0, rest, np.zeros(4), np.zeros(4), lead, c, origin,
                                         incoming=incoming)
             plan = planner.plan(problem, cold=True)

@@ -29,7 +29,7 @@ from juggle.tracking.attempts import Attempt, scored, split_attempts
 from juggle.tracking.events import PhaseEvent
 from juggle.tracking.metrics import cycles_of, streaks, td_variability
 from juggle.tracking.phases import Phase
-from juggle.tracking.selection import Workspace
+from juggle.tracking.selection import share_inside
 
 
 @dataclass(frozen=True)
@@ -124,11 +124,8 @@ def in_workspace(throws: Sequence[Throw], workspace: np.ndarray | None) -> float
     highest cycle success the partners' throws allow."""
     if workspace is None:
         return math.nan
-    ws = Workspace(np.asarray(workspace, dtype=float))
     known = [t.touchdown for t in throws if math.isfinite(t.touchdown[0])]
-    if not known:
-        return math.nan
-    return 100.0 * sum(ws.contains(float(x), float(y)) for x, y in known) / len(known)
+    return 100.0 * share_inside(np.array(known, dtype=float), workspace)
 
 
 def table1(sessions: Sequence[SessionThrows],

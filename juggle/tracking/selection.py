@@ -56,6 +56,15 @@ class Workspace:
         return all(ex * (y - y0) - ey * (x - x0) >= 0.0 for x0, y0, ex, ey in self._edges)
 
 
+def share_inside(points: np.ndarray, polygon: np.ndarray | Workspace) -> float:
+    """Fraction of ``points`` (N, 2) [m] inside the convex ``polygon`` (V, 2) [m] (NaN for no
+    points)."""
+    ws = polygon if isinstance(polygon, Workspace) else Workspace(np.asarray(polygon, float))
+    if len(points) == 0:
+        return float("nan")
+    return float(np.mean([ws.contains(float(x), float(y)) for x, y in points]))
+
+
 def select_ball(balls: Iterable[BallState], now: float,
                 workspace: np.ndarray | Workspace) -> tuple[int, Touchdown] | None:
     """The ball labelled Flight to Robot the longest whose predicted touchdown (still ahead at

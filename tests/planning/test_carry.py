@@ -5,19 +5,26 @@ import math
 import numpy as np
 import pytest
 
-from juggle.planning.carry import CARRY_STEP, choose_carry, next_touchdown, plane_crossing
+from juggle.planning.carry import CARRY_STEP, choose_carry, next_touchdown
 from juggle.tracking.selection import Workspace
 
 SQUARE = Workspace(np.array([[0.0, -1.0], [1.0, -1.0], [1.0, 1.0], [0.0, 1.0]]))
 
 
+def _crossing(p, v):
+    """The time from now until one ball at ``p`` moving at ``v`` comes down through z = 1 m
+    inside the square, or None."""
+    t = next_touchdown([(7, np.array(p, float), np.array(v, float))], None, 0.0, 1.0, SQUARE)
+    return t
+
+
 def test_plane_crossing_is_the_falling_root():
     # from 1.5 m rising at 2 m/s to the plane at 1.0 m: z(t) = 0.5 + 2 t - 4.905 t^2 = 0
-    t = plane_crossing(np.array([0.0, 0.0, 1.5]), np.array([0.0, 0.0, 2.0]), 1.0)
+    t = _crossing([0.5, 0.0, 1.5], [0.0, 0.0, 2.0])
     assert t == pytest.approx((2.0 + math.sqrt(4.0 + 2 * 9.81 * 0.5)) / 9.81)
-    assert plane_crossing(np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0]), 1.0) is None
-    assert plane_crossing(np.array([0.0, 0.0, 0.9]), np.array([0.0, 0.0, 0.0]), 1.0) is None
-    assert plane_crossing(np.array([0.0, 0.0, np.nan]), np.zeros(3), 1.0) is None
+    assert _crossing([0.5, 0.0, 0.5], [0.0, 0.0, 1.0]) is None
+    assert _crossing([0.5, 0.0, 0.9], [0.0, 0.0, 0.0]) is None
+    assert _crossing([0.5, 0.0, np.nan], [0.0, 0.0, 0.0]) is None
 
 
 def test_next_touchdown_skips_the_selected_ball_and_those_landing_outside():

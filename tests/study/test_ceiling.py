@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from juggle.config import load_config
-from juggle.study.ceiling import population_touchdowns, reach_scan, share_inside
+from juggle.study.ceiling import population_touchdowns, reach_scan
+from juggle.tracking.selection import share_inside
 
 HUMAN = load_config(overrides=("partner.model=human",))
 SQUARE = np.array([[0.0, -0.5], [1.0, -0.5], [1.0, 0.5], [0.0, 0.5]])

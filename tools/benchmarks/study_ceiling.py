@@ -42,7 +42,8 @@ def run() -> dict[str, float]:
     from juggle.model.robot import load_robot
     from juggle.planning.planner import Planner
     from juggle.planning.problem import PlannerSettings
-    from juggle.study.ceiling import population_touchdowns, reach_scan, share_inside
+    from juggle.study.ceiling import population_touchdowns, reach_scan
+    from juggle.tracking.selection import share_inside
 
     cfg = load_config(overrides=("partner.model=human",))
     ws = np.array(cfg.catch.workspace, dtype=float)
