@@ -51,6 +51,14 @@ class RuntimeConfig:
         70, "SCHED_FIFO priority of the sim process, the simulated robot (0: normal).",
         ge=0, le=99,
     )
+    background_nice: int = setting(
+        19, "Niceness of the mocap, tracking, planning and logger processes (0: "
+        "unchanged; control and sim keep 0). Where SCHED_FIFO is refused (no privilege), the "
+        "control and sim processes then still win their CPUs under the normal scheduler: "
+        "SIL runs of 30 s without FIFO on this 2-core VM ran clean 0 of 5 times at 0, 4 of 5 "
+        "at 10, 5 of 5 at 19 (BENCHMARKS.md, live). With FIFO it changes nothing the arm "
+        "needs.", ge=0, le=19,
+    )
     lock_memory: bool = setting(
         True, "Lock the memory of the control and sim processes (mlockall) where permitted."
     )

@@ -17,7 +17,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -57,6 +57,7 @@ class RunContext:
     cpus: dict[str, int | None]
     priorities: dict[str, int | None]
     lock_memory: bool
+    nices: dict[str, int | None] = field(default_factory=dict)
 
     def spec(self, name: str) -> ChannelSpec:
         for s in self.specs:
@@ -179,7 +180,7 @@ class Node:
 def entry(ctx: RunContext, name: str) -> None:
     """The target of every process: real-time settings, then ``procs.<name>.run(node)``."""
     got, warnings = realtime.apply(ctx.cpus.get(name), ctx.priorities.get(name),
-                                   ctx.lock_memory and name in LOCKED)
+                                   ctx.lock_memory and name in LOCKED, ctx.nices.get(name))
     node = Node(ctx, name)
     node.realtime = got
     for w in warnings:

@@ -1,4 +1,5 @@
-"""Real-time settings of a process: CPU pinning, SCHED_FIFO and locked memory, where allowed.
+"""Real-time settings of a process: CPU pinning, SCHED_FIFO, niceness and locked memory, where
+allowed.
 
 Each is tried and, when the system refuses (no privileges, no such CPU, not Linux), reported as
 a warning string instead: the run goes on without it (the log's ``processes.json`` says what
@@ -14,10 +15,12 @@ import os
 MCL_CURRENT, MCL_FUTURE = 1, 2
 
 
-def apply(cpu: int | None, priority: int | None, lock_memory: bool) -> tuple[dict, list[str]]:
-    """Pin to ``cpu``, switch to SCHED_FIFO at ``priority`` (None: keep the normal scheduler)
-    and lock the memory. Returns what took effect and the warnings."""
-    got: dict = {"cpu": None, "fifo": None, "mlock": False}
+def apply(cpu: int | None, priority: int | None, lock_memory: bool,
+          nice: int | None = None) -> tuple[dict, list[str]]:
+    """Pin to ``cpu``, switch to SCHED_FIFO at ``priority`` (None: keep the normal scheduler),
+    set the niceness to ``nice`` (-20..19, None: keep it) and lock the memory. Returns what
+    took effect (``nice``: the niceness afterwards, None if not asked) and the warnings."""
+    got: dict = {"cpu": None, "fifo": None, "nice": None, "mlock": False}
     warnings: list[str] = []
     if cpu is not None:
         try:
@@ -31,6 +34,12 @@ def apply(cpu: int | None, priority: int | None, lock_memory: bool) -> tuple[dic
             got["fifo"] = priority
         except (OSError, AttributeError, ValueError, OverflowError) as exc:
             warnings.append(f"cannot use SCHED_FIFO {priority}: {exc}")
+    if nice is not None:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+            got["nice"] = os.getpriority(os.PRIO_PROCESS, 0)
+        except (OSError, AttributeError, ValueError, OverflowError) as exc:
+            warnings.append(f"cannot set niceness {nice}: {exc}")
     if lock_memory:
         try:
             libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)

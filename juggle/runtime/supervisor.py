@@ -216,6 +216,8 @@ class Supervisor:
                                           ("sim", rt.sim_priority or None))
                         if p in self.names},
             lock_memory=rt.lock_memory,
+            nices={p: rt.background_nice for p in self.names
+                   if p not in ("control", "sim") and rt.background_nice},
         )
         self._command(0, "")
         spawn = mp.get_context("spawn")
@@ -245,11 +247,12 @@ class Supervisor:
     # -- start -------------------------------------------------------------------------------
     def _write_processes(self, ctx: RunContext | None) -> None:
         """``processes.json``: at the start what was asked; once all are ready, with what
-        each process got (``realtime``: cpu, fifo priority, locked memory)."""
+        each process got (``realtime``: cpu, fifo priority, niceness, locked memory)."""
         if ctx is not None:
             self._table = [{"name": n, "pid": p.pid, "cpu": ctx.cpus.get(n),
                             "fifo_priority": ctx.priorities.get(n),
-                            "lock_memory": ctx.lock_memory, "realtime": None}
+                            "nice": ctx.nices.get(n), "lock_memory": ctx.lock_memory,
+                            "realtime": None}
                            for n, p in self.procs.items()]
         else:
             for row in self._table:

@@ -20,7 +20,7 @@ from juggle.config import load_config
 from juggle.config.loader import REPO_ROOT
 from juggle.runtime.logfiles import load_run
 from juggle.runtime.records import PROCESSES
-from tests.runtime.conftest import run_dir_of, start_live, wait_live, wait_running
+from tests.runtime.conftest import run_dir_of, run_live, start_live, wait_live, wait_running
 
 CFG = load_config(REPO_ROOT / "config/sim.yaml")
 TAU_MAX = np.asarray(CFG.robot.limits.tau_max)
@@ -53,6 +53,11 @@ def test_clean_run_catches_and_exits_zero(live_run):
     table = json.loads((d / "processes.json").read_text())
     assert sorted(p["name"] for p in table) == sorted(PROCESSES)
     assert all(p["pid"] > 0 and p["realtime"] is not None for p in table)
+    # the default runtime.background_nice: everything but the arm's loops runs nicer
+    # (raising the niceness needs no privilege)
+    nice = {p["name"]: p["realtime"]["nice"] for p in table}
+    assert nice == {"sim": None, "control": None, "mocap": 19, "tracking": 19,
+                    "planning": 19, "logger": 19}
     run = load_run(d)
     assert not run.truncated
     summary = run.summary
@@ -155,9 +160,9 @@ def test_sigint_is_a_requested_stop(tmp_path):
 def test_a_condition_of_the_trial_protocol_ends_the_run_when_its_attempts_are_done(tmp_path):
     """`--condition 1` with a human-like partner: two one-ball attempts, then a requested
     stop (the sim process's ground truth says the protocol is done)."""
-    live = wait_live(start_live(tmp_path, "partner.model=human", "partner.participant=2",
-                                "study.condition=1", "study.attempts=[2,20,50]",
-                                "study.pause=0.5", "study.discard=0", duration=120), tmp_path)
+    live = run_live(tmp_path, "partner.model=human", "partner.participant=2",
+                    "study.condition=1", "study.attempts=[2,20,50]", "study.pause=0.5",
+                    "study.discard=0", duration=120)
     assert live.code == 0, live.stdout + live.stderr
     assert "stopped: condition 1 done: 2 attempts" in live.stdout
     run = load_run(live.run_dir)

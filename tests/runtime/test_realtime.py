@@ -6,15 +6,19 @@ real ``mlockall(MCL_FUTURE)`` would lock every later allocation of the test proc
 """
 
 import errno
+import json
 import os
+import subprocess
+import sys
 
 import pytest
 
+from juggle.config.loader import REPO_ROOT
 from juggle.runtime import realtime
 
 SET_AFFINITY = os.sched_setaffinity  # kept: a test removes it from os for a while
 SET_SCHEDULER = os.sched_setscheduler
-NOTHING = {"cpu": None, "fifo": None, "mlock": False}
+NOTHING = {"cpu": None, "fifo": None, "nice": None, "mlock": False}
 
 
 @pytest.fixture
@@ -103,6 +107,35 @@ def test_every_failure_is_reported(restore, monkeypatch):
     assert [w.split(":")[0] for w in warnings] == ["cannot pin to CPU 1000000",
                                                    "cannot use SCHED_FIFO 50",
                                                    "cannot lock memory"]
+
+
+# -- niceness (in a child: a process cannot lower its niceness again without the privilege) --
+
+
+def _apply_in_child(*args) -> tuple[dict, list[str]]:
+    code = ("import json, sys; from juggle.runtime import realtime; "
+            f"print(json.dumps(realtime.apply(*{args!r})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=REPO_ROOT).stdout
+    got, warnings = json.loads(out)
+    return got, warnings
+
+
+def test_niceness_takes_effect():
+    start = os.getpriority(os.PRIO_PROCESS, 0)
+    want = min(start + 5, 19)  # higher: allowed without the privilege
+    got, warnings = _apply_in_child(None, None, False, want)
+    assert (got, warnings) == ({**NOTHING, "nice": want}, [])
+
+
+def test_a_refused_niceness_is_a_warning(monkeypatch):
+    def refuse(*_):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(os, "setpriority", refuse)
+    got, warnings = realtime.apply(None, None, False, -20)
+    assert got == NOTHING
+    assert warnings == ["cannot set niceness -20: [Errno 13] Permission denied"]
 
 
 # -- memory locking (a fake libc) ------------------------------------------------------------

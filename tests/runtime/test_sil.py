@@ -23,7 +23,7 @@ from juggle.runtime.logfiles import load_run
 from juggle.runtime.robot_link import CanRobotLink
 from juggle.sim.wam_arm import WorldArm
 from juggle.sim.world import World
-from tests.runtime.conftest import start_live, wait_for, wait_live, wait_running
+from tests.runtime.conftest import run_live, start_live, wait_for, wait_live, wait_running
 from tests.runtime.test_live import _faulted, _pid
 
 SIL = load_config(REPO_ROOT / "config/sil.yaml")
@@ -260,8 +260,7 @@ def test_a_sil_session_catches_and_throws_balls(tmp_path):
     """`juggle run config/sil.yaml --headless --duration`: the whole chain over NatNet and
     CAN juggles. The bar is behaviour, not a success rate: on a loaded 2-core machine the
     live planner withdraws many new catches as late."""
-    live = wait_live(start_live(tmp_path, _channel(), duration=25, config="config/sil.yaml"),
-                     tmp_path)
+    live = run_live(tmp_path, _channel(), duration=25, config="config/sil.yaml")
     assert live.code == 0, live.stdout + live.stderr
     assert "stopped: --duration 25 s elapsed" in live.stdout
     run = load_run(live.run_dir)
