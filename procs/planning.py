@@ -17,12 +17,13 @@ from collections import deque
 import numpy as np
 
 from juggle.model.robot import load_robot
+from juggle.planning.avoidance import TrafficModel
 from juggle.planning.library import attach_library
 from juggle.planning.online import OnlinePlanner
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
 from juggle.planning.warmup import warm_up
-from juggle.runtime.codec import encode_plan, prediction_of
+from juggle.runtime.codec import encode_plan, prediction_of, with_traffic
 from juggle.runtime.node import Node
 from juggle.runtime.policies import NEW_CATCH, StartOffsets, Window
 from juggle.runtime.records import DECISIONS, text
@@ -56,6 +57,7 @@ def run(node: Node) -> None:
     adaptive = cfg.planner.carry_min is not None
     plane_z = cfg.catch.plane_z if adaptive else None
     workspace = Workspace(np.array(cfg.catch.workspace)) if adaptive else None
+    traffic = TrafficModel(cfg) if cfg.planner.avoid_collisions else None
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
     solves, m2p = Window(500), Window(500)
     calls, plan_times = 0, deque(maxlen=50)
@@ -72,7 +74,7 @@ def run(node: Node) -> None:
         now = node.clock.now()
         if rt.inject == "planner_error" and now >= rt.inject_at:
             raise InjectedFaultError(f"injected planner fault at t = {now:.2f} s")
-        prediction = prediction_of(rec, plane_z, workspace)
+        prediction = with_traffic(traffic, rec, prediction_of(rec, plane_z, workspace))
         kind = NEW_CATCH
         if online.is_replan(now, prediction) and online.current is not None:
             assert prediction is not None

@@ -132,7 +132,8 @@ def _f(x: object, fmt: str = ".3f") -> str:
 def print_summary(console: Console, s: dict) -> None:
     """The session summary as tables."""
     head = Table(title=f"Simulated session: {s['balls']} ball(s), {s['frequency']:.3f} throws/s "
-                 f"to the robot, seed {s['seed']}, collisions {'on' if s['collisions'] else 'off'}",
+                 f"to the robot, seed {s['seed']}, collisions "
+                 f"{'on' if s['collisions_simulated'] else 'off'}",
                  show_header=False, title_justify="left")
     head.add_column(style="bold")
     head.add_column(justify="right")
@@ -150,6 +151,12 @@ def print_summary(console: Console, s: dict) -> None:
                  f"{p['cold']} / {p['warm']} / {p['failed']} / {p['late']}")
     head.add_row("plan compute p50 / p95", f"{_f(p['solve_ms_p50'], '.0f')} / "
                  f"{_f(p['solve_ms_p95'], '.0f')} ms")
+    av = s.get("avoidance")
+    if s["collisions_simulated"]:
+        head.add_row("throws that met another ball", str(s["collisions"]))
+    if av is not None:
+        head.add_row("collision avoidance: throws moved / avoided / no clear throw",
+                     f"{av['moved']} / {av['avoided']} / {av['unclear']}")
     head.add_row("simulated / wall time", f"{s['sim_time']:.1f} s / {s['wall_time']:.1f} s")
     head.add_row("speed factor against real time", f"{_f(s['speed_factor'], '.2f')} x")
     console.print(head)

@@ -142,7 +142,48 @@ class PlannerConfig:
         choices=("auto", "compiled", "numpy"),
     )
 
+    avoid_collisions: bool = setting(
+        True, "Collision-aware throwing (juggle.planning.avoidance): each throw takes the "
+        "least change of its release time (planner.avoid_carry_window) and target "
+        "(planner.avoid_target_tolerance) that keeps its ball clear of the other balls' "
+        "predicted paths (in flight, and with planner.avoid_partner the partner's next "
+        "throws); false: every throw is the nominal one, as in the paper.",
+    )
+    avoid_margin: float = setting(
+        0.01, "Collision avoidance: clearance beyond the two balls' radii and their "
+        "predictions' uncertainty [m].", ge=0, le=0.5,
+    )
+    avoid_sigmas: float = setting(
+        2.0, "Collision avoidance: standard deviations of the predicted positions added to the "
+        "clearance.", ge=0, le=10,
+    )
+    avoid_release_std: float = setting(
+        0.01, "Collision avoidance: standard deviation of the robot's own ball's path [m] "
+        "(release point and velocity as tracked, not as planned).", ge=0, le=0.5,
+    )
+    avoid_target_tolerance: float = setting(
+        0.1, "Collision avoidance: how far from throw.target a throw may come down [m] (the "
+        "partner's hand absorbs it; 0: the target stays).", ge=0, le=0.5,
+    )
+    avoid_carry_window: tuple[float, ...] = setting(
+        (0.3, 0.5), "Collision avoidance: the carry times a throw may take instead of "
+        "carry_time (min, max) [s].", length=2,
+    )
+    avoid_flight_band: float = setting(
+        0.1, "Collision avoidance: where no throw of throw.flight_time keeps clear, one this "
+        "much shorter or longer may [s] (0: the flight time stays).", ge=0, le=0.3,
+    )
+    avoid_partner: bool = setting(
+        True, "Collision avoidance: also keep clear of the partner's next throws, predicted "
+        "from its rhythm (juggle.tracking.rhythm).",
+    )
+
     def validate(self, prefix: str) -> None:
+        lo, hi = self.avoid_carry_window
+        if not (0.05 < lo <= self.carry_time <= hi <= 2.0):
+            raise ConfigError(f"{join_key(prefix, 'avoid_carry_window')} = [{lo:g}, {hi:g}]: "
+                              f"must hold {join_key(prefix, 'carry_time')} = "
+                              f"{self.carry_time:g} within (0.05, 2] s")
         if self.n_cone >= self.n_recovery:
             raise ConfigError(f"{join_key(prefix, 'n_cone')} = {self.n_cone}: must be below "
                               f"{join_key(prefix, 'n_recovery')} = {self.n_recovery}")

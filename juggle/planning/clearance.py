@@ -29,12 +29,14 @@ from juggle.tracking.ballistics import GRAVITY
 @dataclass(frozen=True)
 class BallPath:
     """A ball in free flight: at time ``t0`` at ``p0`` (3,) with velocity ``v0`` (3,), until
-    ``t_end`` (it is caught, lands or leaves the scene then)."""
+    ``t_end`` (it is caught, lands or leaves the scene then); ``std``: the standard deviation
+    of the predicted position [m] (what :func:`required_clearance` adds for it)."""
 
     t0: float
     p0: np.ndarray
     v0: np.ndarray
     t_end: float
+    std: float = 0.0
 
     def position(self, t: float) -> np.ndarray:
         """(3,) position at time ``t`` (extrapolated outside [t0, t_end])."""
@@ -60,6 +62,28 @@ def closest_approach(a: BallPath, b: BallPath) -> tuple[float, float]:
     speed2 = float(r1 @ r1)
     t = ts if speed2 == 0.0 else min(max(-float(r0 @ r1) / speed2, ts), te)
     return float(np.linalg.norm(r0 + r1 * t)), float(t)
+
+
+def closest_approaches(a: list[BallPath], b: list[BallPath]) -> np.ndarray:
+    """(len(a), len(b)) least centre distances [m] of every pair while both fly
+    (:func:`closest_approach` for all pairs at once; inf where the flights do not overlap)."""
+    if not a or not b:
+        return np.full((len(a), len(b)), math.inf)
+    la, lb = [p._linear() for p in a], [p._linear() for p in b]
+    a0, a1 = np.array([c[0] for c in la]), np.array([c[1] for c in la])
+    b0, b1 = np.array([c[0] for c in lb]), np.array([c[1] for c in lb])
+    ts = np.maximum(np.array([p.t0 for p in a])[:, None], np.array([p.t0 for p in b])[None])
+    te = np.minimum(np.array([p.t_end for p in a])[:, None],
+                    np.array([p.t_end for p in b])[None])
+    r0 = a0[:, None, :] - b0[None, :, :]
+    r1 = a1[:, None, :] - b1[None, :, :]
+    speed2 = np.einsum("ijk,ijk->ij", r1, r1)
+    dot = np.einsum("ijk,ijk->ij", r0, r1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(speed2 > 0.0, -dot / np.where(speed2 > 0.0, speed2, 1.0), ts)
+    t = np.minimum(np.maximum(t, ts), te)
+    d = np.linalg.norm(r0 + r1 * t[..., None], axis=2)
+    return np.where(te >= ts, d, math.inf)
 
 
 def clearance(path: BallPath, others: Iterable[BallPath]) -> tuple[float, float]:

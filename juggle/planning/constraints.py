@@ -226,7 +226,7 @@ class TaskRows:
         c[rows.align] = float(v[0, EZ] @ self._incoming_of(problem))
         n_carry = self.shape.n_carry
         c[rows.carry] = ((v[:n_carry, XDD] - GRAVITY) * v[:n_carry, EZ]).sum(axis=1)
-        big_t = st.flight_time
+        big_t = problem.flight_time_in(st)
         target = st.target if problem.target is None else problem.target
         land = v[i_to, X] + v[i_to, XD] * big_t + 0.5 * GRAVITY * big_t**2
         c[rows.release] = np.concatenate([v[i_to, XDD] - GRAVITY, land - target])
@@ -265,7 +265,7 @@ class TaskRows:
         jac[rows.carry.start + idx, idx] = (np.einsum("ni,nis->ns", rel, jv[:n_carry, EZ])
                                             + np.einsum("ni,nis->ns", v[:n_carry, EZ],
                                                         jv[:n_carry, XDD]))
-        r, big_t = rows.release.start, st.flight_time
+        r, big_t = rows.release.start, problem.flight_time_in(st)
         jac[r:r + 3, i_to] = jv[i_to, XDD]
         jac[r + 3:r + 6, i_to] = jv[i_to, X] + big_t * jv[i_to, XD]
         nf, nc = self.n_facets, self.shape.n_cone
@@ -304,7 +304,7 @@ class TaskRows:
         lr = lam[rows.release]
         w[i_to, XDD] += lr[0:3]
         w[i_to, X] += lr[3:6]
-        w[i_to, XD] += st.flight_time * lr[3:6]
+        w[i_to, XD] += problem.flight_time_in(st) * lr[3:6]
         nu = lam[rows.cone].reshape(len(self.i_cone), self.n_facets)  # (n_cone, F)
         w_cone = np.einsum("cf,cfi->ci", nu, faces)  # sum_f nu_f a_f: d (lam . c) / d d
         w[i_to, X] += w_cone.sum(axis=0)

@@ -30,7 +30,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from juggle.config.schema import Config
+from juggle.planning.avoidance import (
+    AvoidSettings,
+    Choice,
+    ThrowVariant,
+    choose,
+    slacks,
+    thrown_path,
+    variants,
+)
 from juggle.planning.carry import choose_carry
+from juggle.planning.clearance import BallPath
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem
 from juggle.planning.schedule import PlanSchedule
@@ -48,13 +58,15 @@ class Prediction:
     """The selected ball's predicted touchdown: ball id, time [s], point (3,) [m] and, if known,
     the ball's velocity there (3,) [m/s] (the catch then faces the ball); ``next_t``: the next
     other ball's touchdown time [s] if one is in flight (adaptive carry,
-    :mod:`juggle.planning.carry`)."""
+    :mod:`juggle.planning.carry`); ``others``: the other balls' predicted paths
+    (:func:`juggle.planning.avoidance.traffic`, collision-aware throwing)."""
 
     ball: int
     t: float
     point: np.ndarray
     velocity: np.ndarray | None = None
     next_t: float | None = None
+    others: tuple[BallPath, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -66,6 +78,8 @@ class Decision:
     phase: str
     reason: str
     attempted: Plan | None = None
+    slack: float | None = None  # the plan's clearance slack [m] (collision avoidance on)
+    moved: bool = False  # the throw was moved off the nominal one to keep clear
 
     @property
     def code(self) -> str:
@@ -90,6 +104,8 @@ class OnlineStats:
     skipped_lead: int = 0
     skipped_small: int = 0  # replans not made: the prediction moved too little
     withdrawn: int = 0
+    avoid_moved: int = 0  # plans whose throw was moved to keep clear of the other balls
+    avoid_unclear: int = 0  # plans with no throw that kept clear (the best one was made)
     solve_times: list[float] = field(default_factory=list)
 
 
@@ -108,6 +124,10 @@ class OnlinePlanner:
         self.max_lead = p.max_lead
         self.min_move, self.min_delay = p.replan_min_move, p.replan_min_delay
         self.rest = np.array(cfg.robot.rest_q)
+        self.target = np.array(cfg.throw.target, dtype=float)
+        self.flight_time = cfg.throw.flight_time
+        self.avoid = AvoidSettings.from_config(cfg) if p.avoid_collisions else None
+        self._release_offset: np.ndarray | None = None  # release - catch of the last plan
         self.current: Plan | None = None
         self.ball: int | None = None  # the ball the current plan catches
         self._last_solve = -np.inf
@@ -238,9 +258,18 @@ class OnlinePlanner:
             self.stats.skipped_small += 1
             return Decision(None, phase, "the plan stands: the prediction moved too little")
         q, qd, qdd = self.state_at(t0)
+        carry, target = self.carry_for(prediction, same), None
+        choice = self._avoid(prediction, same, carry)
+        if choice is not None:
+            v = choice.variant
+            carry = None if v.carry == self.carry_time else v.carry
+            target = None if not np.any(v.target != self.target) else v.target
+            flight = None if v.flight_time == self.flight_time else v.flight_time
+        else:
+            flight = None
         problem = CatchThrowProblem(t0, q, qd, qdd, prediction.t, np.asarray(prediction.point),
-                                    incoming=prediction.velocity,
-                                    carry_time=self.carry_for(prediction, same))
+                                    target=target, incoming=prediction.velocity,
+                                    carry_time=carry, flight_time=flight)
         plan = self.planner.plan(problem, warm=self.current if same else None)
         self._last_solve = now
         self.stats.solve_times.append(plan.stats.total_time)
@@ -251,6 +280,13 @@ class OnlinePlanner:
             self.stats.warm += 1
         else:
             self.stats.cold += 1
+        if plan.release is not None:
+            self._release_offset = plan.release[0] - plan.problem.catch
+        slack = None
+        if choice is not None:
+            slack = self.plan_slack(plan, prediction.others)
+            self.stats.avoid_moved += choice.moved
+            self.stats.avoid_unclear += slack < 0.0
         self._previous = (self.current, self.ball)
         self.current, self.ball = plan, prediction.ball
         if plan.trajectory is not None:
@@ -258,4 +294,51 @@ class OnlinePlanner:
             self.schedule.add(plan.trajectory)
         kind = "replanned" if same else "new catch"
         return Decision(plan, phase, f"{kind}: {plan.status} in {plan.stats.iterations} "
-                        "iterations", plan)
+                        "iterations", plan, slack, choice is not None and choice.moved)
+
+    # -- collision-aware throwing ------------------------------------------------------------
+
+    def plan_slack(self, plan: Plan, others: tuple[BallPath, ...]) -> float:
+        """The clearance slack [m] of ``plan``'s thrown ball from ``others``, from its planned
+        release (inf without a release or others)."""
+        if plan.release is None or self.avoid is None or not others:
+            return float("inf")
+        p = plan.problem
+        target = self.target if p.target is None else p.target
+        flight = self.flight_time if p.flight_time is None else p.flight_time
+        path = thrown_path(plan.release[0], plan.grid.t_release, target, flight)
+        return float(slacks([path], list(others), self.avoid)[0])
+
+    def release_guess(self, catch: np.ndarray) -> np.ndarray:
+        """Where a new catch at ``catch`` (3,) [m] is expected to release its ball (3,) [m]:
+        from the plan library (:meth:`Planner.release_guess`), or without one the last plan's
+        release moved with the catch."""
+        if self.planner.library is None and self._release_offset is not None:
+            return np.asarray(catch, dtype=float) + self._release_offset
+        return self.planner.release_guess(catch)
+
+    def _avoid(self, prediction: Prediction, same: bool, carry: float | None) -> Choice | None:
+        """The throw for this catch (None: avoidance off or nothing in the way): a replan keeps
+        its throw while that stays clear; otherwise :func:`choose` among the variants around
+        the nominal throw."""
+        s = self.avoid
+        if s is None or not prediction.others:
+            return None
+        others = list(prediction.others)
+        cur = self.current
+        if same and cur is not None and cur.release is not None:
+            keep = self.plan_slack(cur, prediction.others)
+            if keep >= 0.0:
+                p = cur.problem
+                c = self.carry_time if p.carry_time is None else p.carry_time
+                t = self.target if p.target is None else p.target
+                f = self.flight_time if p.flight_time is None else p.flight_time
+                moved = c != self.carry_time or f != self.flight_time or bool(
+                    np.any(t != self.target))
+                return Choice(ThrowVariant(c, t, f, 1.0 if moved else 0.0), keep, keep)
+            release = cur.release[0]
+        else:
+            release = self.release_guess(np.asarray(prediction.point))
+        nominal = self.carry_time if carry is None else carry
+        return choose(prediction.t, release,
+                      variants(nominal, self.target, self.flight_time, s), others, s)

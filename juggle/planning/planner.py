@@ -210,6 +210,20 @@ class Planner:
         g = grid if grid is not None else TimeGrid(self.settings.shape, np.zeros(1), np.zeros(0))
         return Plan(FAILED, None, g, s, None, None, problem)
 
+    def release_guess(self, catch: np.ndarray) -> np.ndarray:
+        """Where a plan catching at ``catch`` (3,) [m] is expected to release the ball (3,)
+        [m], before it is solved: the plan library's nearest plan's release point moved with
+        the catch, or without a library the upright funnel 0.1 m above the catch (the cold
+        guess's release pose)."""
+        c = np.asarray(catch, dtype=float)
+        lib = self.library
+        entry = None if lib is None else lib.nearest(c)
+        if lib is not None and entry is not None:
+            shape = self.settings.shape
+            q = lib.post[entry][shape.k_release - shape.k_catch][:NJ]
+            return self.kin.pose(q).position + (c - lib.points[entry])
+        return c + np.array([0.0, 0.0, 0.1])
+
     # ------------------------------------------------------------------ cold start
     def catch_pose(self, point: np.ndarray, q_guess: np.ndarray) -> np.ndarray:
         """Joint angles [rad] that put the funnel origin at ``point`` with the axis upright."""
@@ -239,7 +253,7 @@ class Planner:
         _, _, jac = self.kin.fk_jacobian(q_release)
         x_rel = self.kin.pose(q_release).position
         target = s.target if problem.target is None else problem.target
-        big_t = s.flight_time
+        big_t = problem.flight_time_in(s)
         v_rel = (target - x_rel - 0.5 * GRAVITY * big_t**2) / big_t
         pinv = np.linalg.pinv(jac[:3])
         qd_rel = np.clip(pinv @ v_rel, -0.9 * s.limits.qd_max, 0.9 * s.limits.qd_max)

@@ -101,7 +101,8 @@ class CatchThrowProblem:
         incoming: (3,) the ball's velocity at the touchdown [m/s], or None; with it the funnel
         axis at the catch must lie within the settings' alignment angle of ``-incoming``.
         carry_time: catch to release [s], or None: the settings' (adaptive carry,
-        :mod:`juggle.planning.carry`).
+        :mod:`juggle.planning.carry`). flight_time: release to the target [s], or None: the
+        settings' (collision avoidance, :mod:`juggle.planning.avoidance`).
     """
 
     t0: float
@@ -113,6 +114,11 @@ class CatchThrowProblem:
     target: np.ndarray | None = None
     incoming: np.ndarray | None = None
     carry_time: float | None = None
+    flight_time: float | None = None
+
+    def flight_time_in(self, settings: PlannerSettings) -> float:
+        """The throw's flight time [s]: this problem's, or the settings'."""
+        return settings.flight_time if self.flight_time is None else self.flight_time
 
     @property
     def start_state(self) -> np.ndarray:
@@ -152,6 +158,9 @@ def problem_error(problem: CatchThrowProblem, settings: PlannerSettings) -> str 
     if problem.carry_time is not None and not (
             math.isfinite(problem.carry_time) and 0.05 < problem.carry_time <= 2.0):
         return f"carry_time = {problem.carry_time!r}: expected a time in (0.05, 2] s"
+    if problem.flight_time is not None and not (
+            math.isfinite(problem.flight_time) and 0.2 <= problem.flight_time <= 3.0):
+        return f"flight_time = {problem.flight_time!r}: expected a time in [0.2, 3] s"
     if problem.incoming is not None and not np.linalg.norm(problem.incoming) > 1e-6:
         return "incoming = 0: the ball's velocity at the touchdown has no direction"
     lim = settings.limits

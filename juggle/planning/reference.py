@@ -148,6 +148,9 @@ class ReferenceSolver:
         self._g = ca.Function("g", [zvar, par], [gexpr])
 
     def _params(self, problem: CatchThrowProblem, grid: TimeGrid) -> np.ndarray:
+        if problem.flight_time is not None and problem.flight_time != self.settings.flight_time:
+            raise ValueError(f"the IPOPT reference is built for flight_time "
+                             f"{self.settings.flight_time:g} s, not {problem.flight_time:g} s")
         target = self.settings.target if problem.target is None else problem.target
         free = 2.0 if problem.incoming is None else 0.0
         return np.concatenate([problem.start_state, problem.catch, target, grid.h,

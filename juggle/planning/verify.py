@@ -163,7 +163,7 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     ex["catch_acceleration"] = float(np.linalg.norm(catch[XDD]))
     ex["release_acceleration"] = float(np.linalg.norm(rel[XDD] - GRAVITY))
     target = settings.target if problem.target is None else problem.target
-    big_t = settings.flight_time
+    big_t = problem.flight_time_in(settings)
     land = rel[X] + rel[XD] * big_t + 0.5 * GRAVITY * big_t**2
     ex["release_target"] = float(np.linalg.norm(land - target))
     # carry: at least carry_requirement (the ball seated)

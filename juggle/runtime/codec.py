@@ -7,9 +7,11 @@ the live processes, the logger, the loader and the replay share one encoding.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
+from juggle.planning.avoidance import Ball, TrafficModel
 from juggle.planning.carry import next_touchdown
 from juggle.planning.online import Prediction
 from juggle.planning.trajectory import JointTrajectory
@@ -63,11 +65,12 @@ def encode_balls(rec: np.ndarray, out: TrackerOutput, frame_seq: int,
     balls = out.balls[:MAX_TRACKS]
     rec["n"] = len(balls)
     ids, phases = rec["id"][0], rec["phase"][0]
-    pos, vel = rec["pos"][0], rec["vel"][0]
-    ids[:], phases[:], pos[:], vel[:] = -1, -1, np.nan, np.nan
+    pos, vel, since, std = rec["pos"][0], rec["vel"][0], rec["since"][0], rec["pos_std"][0]
+    ids[:], phases[:], pos[:], vel[:], since[:], std[:] = -1, -1, np.nan, np.nan, np.nan, np.nan
     for i, b in enumerate(balls):
         ids[i], phases[i] = b.id, phase_code(b.phase)
         pos[i], vel[i] = b.position, b.velocity
+        since[i], std[i] = b.phase_since, float(np.linalg.norm(b.position_std))
     rec["selected"] = -1 if out.selected is None else out.selected
     td = out.selected_touchdown
     rec["has_td"] = td is not None
@@ -100,6 +103,38 @@ def prediction_of(rec: np.void | np.ndarray, plane_z: float | None = None,
     return Prediction(int(rec["selected"]), float(rec["td_t"]),
                       np.array(rec["td_pos"], dtype=float), np.array(rec["td_vel"], dtype=float),
                       next_t)
+
+
+def with_traffic(model: TrafficModel | None, rec: np.void | np.ndarray,
+                 prediction: Prediction | None) -> Prediction | None:
+    """Collision avoidance's view of a ``balls`` record the planner reads: the partner's
+    rhythm observes its balls, and ``prediction`` gains the other balls' paths (unchanged
+    without a ``model``: avoidance off). The planning process and the replay call this for
+    the same records in the same order."""
+    if model is None:
+        return prediction
+    if isinstance(rec, np.ndarray) and rec.ndim == 1:
+        rec = rec[0]
+    balls, t = balls_of(rec), float(rec["t_frame"])
+    model.observe(t, balls)
+    if prediction is None:
+        return None
+    return replace(prediction, others=model.others(t, balls, prediction.ball, prediction.t))
+
+
+def balls_of(rec: np.void | np.ndarray) -> list[Ball]:
+    """The tracked balls of a ``balls`` record as collision avoidance reads them
+    (:data:`juggle.planning.avoidance.Ball`: id, phase, phase_since, position, velocity,
+    position std; a record without ``since`` and ``pos_std``, from an older log: NaN and 0)."""
+    if isinstance(rec, np.ndarray) and rec.ndim == 1:
+        rec = rec[0]
+    n = min(int(rec["n"]), MAX_TRACKS)
+    names = rec.dtype.names or ()
+    since = rec["since"] if "since" in names else np.full(MAX_TRACKS, np.nan)
+    std = rec["pos_std"] if "pos_std" in names else np.zeros(MAX_TRACKS)
+    return [(int(rec["id"][i]), PHASES[max(0, int(rec["phase"][i]))], float(since[i]),
+             np.array(rec["pos"][i], dtype=float), np.array(rec["vel"][i], dtype=float),
+             float(std[i])) for i in range(n)]
 
 
 # -- events ----------------------------------------------------------------------------------

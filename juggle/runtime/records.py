@@ -88,7 +88,8 @@ BALLS = record_dtype([
     ("t_frame", np.float64), ("frame_seq", np.uint64), ("accepted", np.bool_),
     ("funnel", np.float64, (3,)), ("n", np.int32), ("id", np.int32, (MAX_TRACKS,)),
     ("phase", np.int8, (MAX_TRACKS,)), ("pos", np.float64, (MAX_TRACKS, 3)),
-    ("vel", np.float64, (MAX_TRACKS, 3)), ("selected", np.int32), ("has_td", np.bool_),
+    ("vel", np.float64, (MAX_TRACKS, 3)), ("since", np.float64, (MAX_TRACKS,)),
+    ("pos_std", np.float64, (MAX_TRACKS,)), ("selected", np.int32), ("has_td", np.bool_),
     ("td_t", np.float64), ("td_pos", np.float64, (3,)), ("td_vel", np.float64, (3,)),
     ("td_std_xy", np.float64, (2,)), ("td_std_t", np.float64),
 ])

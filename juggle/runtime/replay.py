@@ -38,12 +38,19 @@ from juggle.config.fields import build
 from juggle.config.loader import apply_overrides
 from juggle.config.schema import Config
 from juggle.model.robot import load_robot
+from juggle.planning.avoidance import TrafficModel
 from juggle.planning.library import attach_library
 from juggle.planning.online import Decision, OnlinePlanner, Prediction
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
 from juggle.planning.warmup import warm_up
-from juggle.runtime.codec import encode_balls, encode_event, frame_markers, prediction_of
+from juggle.runtime.codec import (
+    encode_balls,
+    encode_event,
+    frame_markers,
+    prediction_of,
+    with_traffic,
+)
 from juggle.runtime.logfiles import LogError, RunLog
 from juggle.runtime.records import BALLS, DECISION, DECISIONS, EVENT, FRAME, untext
 from juggle.tracking.events import PhaseEvent
@@ -249,6 +256,8 @@ def replay(run: RunLog, cfg: Config | None = None, *, overrides: Iterable[str] =
     plane_z = cfg.catch.plane_z if adaptive else None
     workspace = Workspace(np.array(cfg.catch.workspace)) if adaptive else None
     online = _online_planner(cfg) if planner_ok and calls else None
+    # collision avoidance's view of the same records, as the planning process had it
+    traffic = TrafficModel(cfg) if cfg.planner.avoid_collisions else None
     staging = np.zeros(1, dtype=BALLS)
     predictions: dict[int, Prediction | None] = {}
     events: list[PhaseEvent] = []
@@ -307,7 +316,8 @@ def replay(run: RunLog, cfg: Config | None = None, *, overrides: Iterable[str] =
         if j is not None or seq in wanted:
             encode_balls(staging, out, seq, funnel)
             if seq in wanted:
-                predictions[seq] = prediction_of(staging[0], plane_z, workspace)
+                predictions[seq] = with_traffic(traffic, staging[0],
+                                                prediction_of(staging[0], plane_z, workspace))
         if j is not None:
             compared += 1
             found = _compare_balls(tracks[j], staging[0], tolerance)

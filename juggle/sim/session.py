@@ -34,6 +34,7 @@ import numpy as np
 from juggle.config.schema import Config
 from juggle.control import Controller, ControllerSettings
 from juggle.model.robot import RobotModel
+from juggle.planning.avoidance import TrafficModel
 from juggle.planning.carry import next_touchdown
 from juggle.planning.library import attach_library
 from juggle.planning.online import OnlinePlanner, Prediction
@@ -113,7 +114,9 @@ class SessionResult:
         extra = {} if s.attempts is None else {"protocol": self._protocol()}
         return extra | {
             "balls": s.balls, "frequency": round(s.frequency, 4), "seed": s.seed,
-            "collisions": s.collisions,
+            "collisions_simulated": s.collisions,
+            "collisions": sum(1 for r in done if r.collided),
+            "avoidance": _avoidance(done) if self.planner.get("avoid") else None,
             "throws_to_robot": n,
             "throws_unresolved": len(self.records) - n,
             "robot_catches": sum(1 for r in done if r.caught),
@@ -149,6 +152,17 @@ class SessionResult:
                 "tracked": attempt_figures(scored(seen, s.discard))}
 
 
+def _avoidance(done: list[ThrowRecord]) -> dict[str, int]:
+    """Collision avoidance over the decided throws (ground truth): throws whose plan moved the
+    throw to keep clear (``moved``) and of them those that then met no ball (``avoided``);
+    throws planned without a clear throw (``unclear``); throws that touched a ball
+    (``suffered``, the summary's ``collisions``)."""
+    return {"moved": sum(r.moved for r in done),
+            "avoided": sum(r.moved and not r.collided for r in done),
+            "unclear": sum(r.slack is not None and r.slack < 0 for r in done),
+            "suffered": sum(r.collided for r in done)}
+
+
 def _num(x: float) -> float | None:
     return None if not math.isfinite(x) else round(float(x), 6)
 
@@ -175,6 +189,7 @@ class Session:
         self.gate = MarkerGate.from_config(cfg)
         self.tracker = Tracker.from_config(cfg)
         self.online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
+        self.traffic = TrafficModel(cfg) if cfg.planner.avoid_collisions else None
         attach_library(self.online.planner, cfg)
         self.controller = Controller(robot, ControllerSettings.from_config(cfg))
         self.workspace = Workspace(np.array(cfg.catch.workspace))
@@ -283,6 +298,11 @@ class Session:
             for e in out.events:
                 self.log.event(e)
         self._label_predictions(out)
+        balls = None
+        if self.traffic is not None:
+            balls = [(b.id, b.phase, b.phase_since, b.position, b.velocity,
+                      float(np.linalg.norm(b.position_std))) for b in out.balls]
+            self.traffic.observe(float(out.t), balls)
         prediction = None
         if out.selected is not None and out.selected_touchdown is not None:
             td = out.selected_touchdown
@@ -292,8 +312,11 @@ class Session:
                           if b.phase is Phase.FLIGHT_TO_ROBOT]
                 next_t = next_touchdown(flying, out.selected, float(out.t),
                                         self.cfg.catch.plane_z, self.workspace)
+            others: tuple = ()
+            if self.traffic is not None and balls is not None:
+                others = self.traffic.others(float(out.t), balls, out.selected, float(td.t))
             prediction = Prediction(out.selected, float(td.t), np.asarray(td.position),
-                                    np.asarray(td.velocity), next_t)
+                                    np.asarray(td.velocity), next_t, others)
         decision = self.online.update(now, prediction)
         if decision.plan is not None and decision.plan.trajectory is not None:
             traj = decision.plan.trajectory
@@ -308,6 +331,9 @@ class Session:
             active = self.world.active
             if ball is not None and ball in active:
                 active[ball].planned = True
+                if decision.slack is not None:
+                    active[ball].slack = decision.slack
+                    active[ball].moved = decision.moved
 
     def _label_predictions(self, out) -> None:  # out: TrackerOutput
         for b in out.balls:
@@ -335,6 +361,8 @@ class Session:
             "skipped_rate": st.skipped_rate, "skipped_lead": st.skipped_lead,
             "skipped_small": st.skipped_small,
             "late": self.late_plans,
+            "avoid": self.traffic is not None,
+            "avoid_moved": st.avoid_moved, "avoid_unclear": st.avoid_unclear,
             "solve_ms_p50": _num(float(np.percentile(times, 50))) if times.size else None,
             "solve_ms_p95": _num(float(np.percentile(times, 95))) if times.size else None,
         }

@@ -18,6 +18,7 @@ reported beside it):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,9 @@ class ThrowRecord:
         the funnel [s]. t_caught: when it counted as caught. t_left: when it left the funnel.
         outcome: :data:`SUCCESS`, a cause, or None while open. t_end: when it was decided.
         attempt: the attempt of the trial protocol it belongs to (1, 2, ...; 0: no protocol).
+        slack: the clearance slack of the robot's last plan for it [m] (collision avoidance
+        on: predicted distance from the other balls minus the clearance needed; None: off or
+        not planned). moved: that plan's throw was moved off the nominal one to keep clear.
     """
 
     index: int
@@ -65,6 +69,8 @@ class ThrowRecord:
     outcome: str | None = None
     t_end: float | None = None
     attempt: int = 0
+    slack: float | None = None
+    moved: bool = False
 
     @property
     def caught(self) -> bool:
@@ -137,4 +143,7 @@ class ThrowRecord:
             "t_caught": None if self.t_caught is None else round(self.t_caught, 4),
             "t_end": None if self.t_end is None else round(self.t_end, 4),
             "attempt": self.attempt,
+            "slack": None if self.slack is None or not math.isfinite(self.slack)
+            else round(self.slack, 4),
+            "moved": self.moved,
         }

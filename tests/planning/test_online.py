@@ -208,3 +208,61 @@ def test_adaptive_carry_shortens_the_carry_when_the_next_ball_is_close(planner, 
     assert d.plan.problem.carry_time is None
     traj = d.plan.trajectory
     assert traj.t_release - traj.t_catch == pytest.approx(CFG.planner.carry_time)
+
+
+def _blocking_ball(plan, at=0.6):
+    """A ball hanging (for 0.1 s) on ``plan``'s thrown ball's path ``at`` s after the release."""
+    from juggle.planning.clearance import BallPath
+
+    t = plan.grid.t_release + at
+    p = plan.ball_path(np.array([t]))[0]
+    return BallPath(t - 0.05, p, np.zeros(3), t + 0.05)
+
+
+def test_without_avoidance_the_other_balls_change_nothing(robot):
+    """planner.avoid_collisions false: a plan is today's plan, whatever is in the air; on with
+    a clear sky it is the same plan too (each from a fresh planner: the solver keeps its last
+    QP's state, so a second solve on one planner differs in the last digits)."""
+    def fresh():
+        return Planner(robot, PlannerSettings.from_config(CFG))
+
+    off_cfg = load_config(overrides=("planner.avoid_collisions=false",))
+    first = OnlinePlanner(fresh(), off_cfg).update(0.0, _catch(0.7)).plan
+    blocked = Prediction(1, 0.7, _catch(0.7).point, others=(_blocking_ball(first),))
+    off = OnlinePlanner(fresh(), off_cfg).update(0.0, blocked)
+    assert off.slack is None and not off.moved
+    clear = OnlinePlanner(fresh(), CFG).update(0.0, _catch(0.7))
+    for d in (off, clear):
+        assert d.plan.problem.target is None and d.plan.problem.carry_time is None
+        np.testing.assert_array_equal(d.plan.trajectory.states, first.trajectory.states)
+
+
+def test_a_ball_in_the_way_moves_the_throw_and_the_plan_keeps_clear(planner):
+    """A ball hangs where the nominal throw of a second catch would pass (the same catch from
+    rest 3 s later: the first plan moved by 3 s). Without a plan library the throw's path is
+    expected from the first plan's release."""
+    online = OnlinePlanner(planner, CFG)
+    first = online.update(0.0, _catch(0.7)).plan
+    blocker = _blocking_ball(first, at=0.6)
+    shifted = type(blocker)(blocker.t0 + 3.0, blocker.p0, blocker.v0, blocker.t_end + 3.0)
+    d = online.update(3.0, Prediction(2, 3.7, _catch(3.7).point, others=(shifted,)))
+    assert d.plan is not None and d.plan.ok and d.moved
+    assert d.slack is not None and d.slack >= 0.0  # from the solved plan's own release
+    p = d.plan.problem
+    moved_target = p.target is not None and np.linalg.norm(
+        p.target - np.array(CFG.throw.target)) <= CFG.planner.avoid_target_tolerance + 1e-9
+    moved_carry = p.carry_time is not None and CFG.planner.avoid_carry_window[0] <= \
+        p.carry_time <= CFG.planner.avoid_carry_window[1]
+    assert moved_target or moved_carry
+    assert online.stats.avoid_moved == 1
+    # the nominal throw would have met it
+    assert online.plan_slack(first, (blocker,)) < 0.0
+    # a replan of the same ball keeps the moved throw while it stays clear
+    now = 3.0 + 1.0 / CFG.planner.rate_hz + 0.001
+    d2 = online.update(now, Prediction(2, 3.7, _catch(3.7, 0.004).point, others=(shifted,)))
+    assert d2.plan is not None
+    assert d2.plan.problem.carry_time == p.carry_time
+    if p.target is None:
+        assert d2.plan.problem.target is None
+    else:
+        np.testing.assert_array_equal(d2.plan.problem.target, p.target)

@@ -182,6 +182,8 @@ def test_too_little_time_fails_without_a_trajectory(planner):
         ({"qdd0": np.zeros(3)}, "qdd0 has 3 values, expected 4"),
         ({"carry_time": np.nan}, "carry_time = nan: expected a time in (0.05, 2] s"),
         ({"carry_time": 0.01}, "carry_time = 0.01: expected a time"),
+        ({"flight_time": np.inf}, "flight_time = inf: expected a time in [0.2, 3] s"),
+        ({"flight_time": 0.1}, "flight_time = 0.1: expected a time"),
     ],
 )
 def test_bad_problems_fail_with_the_field_named(planner, change, message):
@@ -193,6 +195,25 @@ def test_bad_problems_fail_with_the_field_named(planner, change, message):
     plan = planner.plan(replace(good, **change))
     assert plan.status == FAILED and not plan.ok
     assert plan.stats.message.startswith(message)
+
+
+@pytest.mark.parametrize("flight_time", [0.8, 1.0])
+def test_a_problem_with_its_own_flight_time_lands_on_the_target_then(planner, flight_time):
+    """Collision avoidance shortens or lengthens a throw's flight: the release state reaches
+    the target after the problem's flight time, not the settings'."""
+    from juggle.planning.verify import TASK_TOLERANCE
+
+    rest = np.array(CFG.robot.rest_q)
+    problem = CatchThrowProblem(0.0, rest, np.zeros(4), np.zeros(4), 0.65,
+                                np.array([0.5, 0.05, CFG.catch.plane_z]),
+                                flight_time=flight_time)
+    plan = planner.plan(problem)
+    assert plan.ok and plan.verification.ok
+    t_land = plan.grid.t_release + flight_time
+    land = plan.ball_path(np.array([t_land]))[0]
+    np.testing.assert_allclose(land, CFG.throw.target, atol=TASK_TOLERANCE["release_target"])
+    nominal = plan.ball_path(np.array([plan.grid.t_release + CFG.throw.flight_time]))[0]
+    assert np.linalg.norm(nominal - np.array(CFG.throw.target)) > 0.05
 
 
 def test_the_planner_stays_usable_after_failures(planner):
