@@ -1,4 +1,6 @@
-"""``juggle sweep``: the paper's ablation, throw frequency x ball-ball collisions, in parallel.
+"""``juggle sweep``: the paper's ablation, throw frequency x ball-ball collisions, with the
+collision-aware throwing of issue 17 as a third condition (juggle.sim.sweep.CONDITIONS), in
+parallel.
 
 Writes ``points/*.json`` (each point as soon as it finishes, so an interrupted sweep keeps
 what it ran), ``sweep.csv`` (one row per point), ``throws.csv`` (one row per throw),
@@ -21,11 +23,12 @@ from rich.table import Table
 from juggle.cli.common import add_config_args, config_from_args, prepare_library
 from juggle.config import Config
 from juggle.errors import JuggleError
-from juggle.sim.sweep import PointResult
+from juggle.sim.sweep import PointResult, condition_label
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("sweep", help="run the frequency x collision ablation and plot it")
+    p = sub.add_parser("sweep", help="run the frequency x collisions x avoidance ablation and "
+                       "plot it")
     add_config_args(p)
     p.add_argument("--quick", action="store_true",
                    help="a small smoke run (sweep.quick_frequencies, sweep.quick_throws)")
@@ -72,7 +75,7 @@ def _run(args: argparse.Namespace) -> int:
             save_point(r, out / "points")  # each point on disk as it finishes
             rate = s["robot_success_rate"]
             progress.console.print(
-                f"{p.frequency:.2f} Hz, collisions {'on ' if p.collisions else 'off'}: "
+                f"{p.frequency:.2f} Hz, {condition_label(*p.condition)}: "
                 f"{'-' if rate is None else f'{100 * rate:.1f} %'} of {s['throws_to_robot']} "
                 f"throws, speed {s['speed_factor']} x")
             progress.advance(task)
@@ -93,17 +96,21 @@ def _write(results: list[PointResult], cfg: Config, out: Path, wall: float | Non
     with (out / "results.json").open("w") as f:
         json.dump({"wall_time": wall, "points": [
             {"frequency": r.point.frequency, "collisions": r.point.collisions,
-             "balls": r.point.balls, "summary": r.summary} for r in results]}, f, indent=1)
+             "avoid": r.point.avoid, "balls": r.point.balls, "summary": r.summary}
+            for r in results]}, f, indent=1)
     took = "" if wall is None else f" in {wall:.0f} s"
     table = Table(title=f"Sweep: {len(results)} points{took}", title_justify="left")
-    for col in ("frequency [Hz]", "balls", "collisions", "throws", "success", "exp. streak"):
+    for col in ("frequency [Hz]", "balls", "condition", "throws", "success", "exp. streak",
+                "met a ball"):
         table.add_column(col, justify="right")
     for r in results:
         p, s = r.point, r.summary
         rate = s["robot_success_rate"]
         streak = s["expected_streak"]
-        table.add_row(f"{p.frequency:.2f}", str(p.balls), "on" if p.collisions else "off",
+        met = s.get("collisions")
+        table.add_row(f"{p.frequency:.2f}", str(p.balls), condition_label(*p.condition),
                       str(s["throws_to_robot"]), "-" if rate is None else f"{100 * rate:.1f} %",
-                      "-" if streak is None else f"{streak:.1f}")
+                      "-" if streak is None else f"{streak:.1f}",
+                      "-" if not p.collisions or not isinstance(met, int) else str(met))
     Console().print(table)
     Console().print(f"wrote {points_csv}, {throws_csv}, {fig5}, {fig6}")

@@ -320,12 +320,14 @@ class SimConfig:
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """The paper's simulation ablation (IV-B): throw frequency x ball-ball collisions."""
+    """The paper's simulation ablation (IV-B): throw frequency x ball-ball collisions x
+    collision-aware throwing."""
 
     frequencies: tuple[float, ...] = setting(
-        (0.27, 0.4, 0.5, 0.55, 0.65, 0.82, 0.95, 1.09), "Throw frequencies toward the robot "
-        "[Hz]; the default spans the 1- to 4-ball regimes (n / partner.cycle_time: 0.27, "
-        "0.55, 0.82, 1.09 Hz).", min_length=1, gt=0,
+        (0.27, 0.4, 0.5, 0.55, 0.65, 0.82, 0.95, 1.09, 1.23, 1.366), "Throw frequencies "
+        "toward the robot [Hz]; the default spans the 1- to 5-ball regimes (n / "
+        "partner.cycle_time: 0.27, 0.55, 0.82, 1.09, 1.366 Hz; the paper's stops at 4).",
+        min_length=1, gt=0,
     )
     throws: int = setting(500, "Partner throws per point (the paper: 500).", ge=1)
     workers: int = setting(0, "Worker processes; 0: one per CPU.", ge=0)

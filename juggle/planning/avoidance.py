@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from juggle.config.schema import Config
-from juggle.planning.clearance import BallPath, closest_approaches
+from juggle.planning.clearance import BallPath, Coefficients, approaches, coefficients
 from juggle.tracking.ballistics import GRAVITY
 from juggle.tracking.phases import Phase
 from juggle.tracking.rhythm import PartnerRhythm
@@ -33,10 +33,7 @@ from juggle.tracking.rhythm import PartnerRhythm
 G = float(-GRAVITY[2])  # [m/s^2]
 FLYING = (Phase.FLIGHT_TO_ROBOT, Phase.FLIGHT_TO_HUMAN)
 DIRECTIONS = 8  # target offsets on the tolerance circle
-# a predicted launch at these sigmas: dense enough that the phantoms of neighbouring shifts lie
-# a few cm apart (a launch at 4.4 m/s, sigma 0.05 s: 2.8 cm), half of which each one's std
-# covers; five shifts left 6 cm gaps, and 0.55 Hz throws predicted clear by 2-3 cm collided
-TIMING_SHIFTS = tuple(np.linspace(-2.0, 2.0, 33).tolist())
+TIMING_SHIFTS = (-2.0, -1.0, 0.0, 1.0, 2.0)  # a predicted launch at these sigmas
 SHAPES = 3  # recent throws whose paths a predicted launch takes
 
 
@@ -131,8 +128,7 @@ def traffic(t: float, balls: Iterable[Ball], exclude: int | None,
     flight (``balls``, :data:`Ball`) but ``exclude`` (the one being caught), until it comes
     down through the catch plane ``plane_z`` (or the horizon);
     with a ``rhythm``, the partner's next throws in that time (each at :data:`TIMING_SHIFTS`
-    sigmas of its predicted launch, along the last :data:`SHAPES` throws' paths, with half the
-    distance to the neighbouring shift as its std)."""
+    sigmas of its predicted launch, along the last :data:`SHAPES` throws' paths)."""
     out: list[BallPath] = []
     t_until = t + horizon
     for ident, phase, _since, pos, vel, std in balls:
@@ -150,15 +146,13 @@ def traffic(t: float, balls: Iterable[Ball], exclude: int | None,
     if beat is None:
         return out
     sigma = beat[1]
-    step = sigma * (TIMING_SHIFTS[1] - TIMING_SHIFTS[0])
     shapes = rhythm.launches[-SHAPES:]
     for t_launch in rhythm.next_launches(t, t_until):
         for shift in TIMING_SHIFTS:
             t0 = t_launch + shift * sigma
             for s in shapes:
                 end = t0 + descend_time(float(s.p0[2]), float(s.v0[2]), plane_z)
-                gap = 0.5 * step * float(np.linalg.norm(s.v0))  # to the neighbouring shift
-                out.append(BallPath(t0, s.p0, s.v0, end, gap))
+                out.append(BallPath(t0, s.p0, s.v0, end))
     return out
 
 
@@ -204,11 +198,29 @@ def thrown_path(release: np.ndarray, t_release: float, target: np.ndarray,
 def slacks(paths: list[BallPath], others: list[BallPath], s: AvoidSettings) -> np.ndarray:
     """(len(paths),) the least clearance slack of each path over ``others`` [m]: distance
     minus the required clearance (inf without others)."""
-    if not others:
+    if not others or not paths:
         return np.full(len(paths), math.inf)
-    d = closest_approaches(paths, others)
+    return _slacks(coefficients(paths), others, s)
+
+
+def _slacks(paths: Coefficients, others: list[BallPath],
+            s: AvoidSettings) -> np.ndarray:
+    d = approaches(*paths, *coefficients(others))
     need = s.required(np.array([o.std for o in others]))
     return np.min(d - need[None, :], axis=1)
+
+
+def throw_coefficients(release: np.ndarray, t_release: np.ndarray, target: np.ndarray,
+                       flight_time: np.ndarray) -> Coefficients:
+    """:func:`~juggle.planning.clearance.coefficients` of the throws of :func:`thrown_path`
+    from ``release`` (3,) at the times ``t_release`` (n,) to ``target`` (n, 3) in
+    ``flight_time`` (n,), all at once."""
+    x = np.asarray(release, dtype=float)[None, :]
+    tr, big_t = t_release[:, None], flight_time[:, None]
+    v = (target - x - 0.5 * GRAVITY * big_t**2) / big_t
+    c1 = v - GRAVITY * tr
+    c0 = x - v * tr + 0.5 * GRAVITY * tr * tr
+    return c0, c1, t_release, t_release + flight_time
 
 
 def choose(t_catch: float, release: np.ndarray, options: list[ThrowVariant],
@@ -217,8 +229,12 @@ def choose(t_catch: float, release: np.ndarray, options: list[ThrowVariant],
     ball clear of ``others``, or, with none clear, the one with the most slack. ``release``
     (3,): where the ball is expected to leave the funnel; the variant's release time is
     ``t_catch`` + its carry."""
-    paths = [thrown_path(release, t_catch + v.carry, v.target, v.flight_time) for v in options]
-    sl = slacks(paths, others, s)
+    if not others:
+        return Choice(options[0], math.inf, math.inf)
+    paths = throw_coefficients(
+        release, t_catch + np.array([v.carry for v in options]),
+        np.array([v.target for v in options]), np.array([v.flight_time for v in options]))
+    sl = _slacks(paths, others, s)
     clear = np.flatnonzero(sl >= 0.0)
     if clear.size:
         costs = np.array([options[i].cost for i in clear])

@@ -69,18 +69,32 @@ def closest_approaches(a: list[BallPath], b: list[BallPath]) -> np.ndarray:
     (:func:`closest_approach` for all pairs at once; inf where the flights do not overlap)."""
     if not a or not b:
         return np.full((len(a), len(b)), math.inf)
-    la, lb = [p._linear() for p in a], [p._linear() for p in b]
-    a0, a1 = np.array([c[0] for c in la]), np.array([c[1] for c in la])
-    b0, b1 = np.array([c[0] for c in lb]), np.array([c[1] for c in lb])
-    ts = np.maximum(np.array([p.t0 for p in a])[:, None], np.array([p.t0 for p in b])[None])
-    te = np.minimum(np.array([p.t_end for p in a])[:, None],
-                    np.array([p.t_end for p in b])[None])
+    return approaches(*coefficients(a), *coefficients(b))
+
+
+Coefficients = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def coefficients(paths: list[BallPath]) -> Coefficients:
+    """(c0 (n, 3), c1 (n, 3), t0 (n,), t_end (n,)) of ``paths``: ``position(t) = c0 + c1 t +
+    g t^2 / 2`` while ``t0 <= t <= t_end``."""
+    lin = [p._linear() for p in paths]
+    return (np.array([c[0] for c in lin]), np.array([c[1] for c in lin]),
+            np.array([p.t0 for p in paths]), np.array([p.t_end for p in paths]))
+
+
+def approaches(a0: np.ndarray, a1: np.ndarray, ta: np.ndarray, ea: np.ndarray,
+               b0: np.ndarray, b1: np.ndarray, tb: np.ndarray, eb: np.ndarray) -> np.ndarray:
+    """(n, m) least centre distances [m] between the paths of :func:`coefficients` ``a`` (n)
+    and ``b`` (m) while both fly (inf where their flights do not overlap)."""
+    ts = np.maximum(ta[:, None], tb[None])
+    te = np.minimum(ea[:, None], eb[None])
     r0 = a0[:, None, :] - b0[None, :, :]
     r1 = a1[:, None, :] - b1[None, :, :]
     speed2 = np.einsum("ijk,ijk->ij", r1, r1)
     dot = np.einsum("ijk,ijk->ij", r0, r1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(speed2 > 0.0, -dot / np.where(speed2 > 0.0, speed2, 1.0), ts)
+    moving = speed2 > 0.0
+    t = np.where(moving, -dot / np.where(moving, speed2, 1.0), ts)
     t = np.minimum(np.maximum(t, ts), te)
     d = np.linalg.norm(r0 + r1 * t[..., None], axis=2)
     return np.where(te >= ts, d, math.inf)

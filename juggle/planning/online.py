@@ -128,6 +128,7 @@ class OnlinePlanner:
         self.flight_time = cfg.throw.flight_time
         self.avoid = AvoidSettings.from_config(cfg) if p.avoid_collisions else None
         self._release_offset: np.ndarray | None = None  # release - catch of the last plan
+        self._variants: tuple[float, list[ThrowVariant]] | None = None  # by nominal carry
         self.current: Plan | None = None
         self.ball: int | None = None  # the ball the current plan catches
         self._last_solve = -np.inf
@@ -340,5 +341,6 @@ class OnlinePlanner:
         else:
             release = self.release_guess(np.asarray(prediction.point))
         nominal = self.carry_time if carry is None else carry
-        return choose(prediction.t, release,
-                      variants(nominal, self.target, self.flight_time, s), others, s)
+        if self._variants is None or self._variants[0] != nominal:  # the same every call
+            self._variants = (nominal, variants(nominal, self.target, self.flight_time, s))
+        return choose(prediction.t, release, self._variants[1], others, s)

@@ -8,7 +8,14 @@ from pathlib import Path
 import numpy as np
 
 from juggle.config import Config
-from juggle.sim.sweep import PointResult
+from juggle.sim.sweep import MAX_BALLS, PointResult, condition_label
+
+STYLES = {(False, True): "s--", (False, False): "s:", (True, False): "o-", (True, True): "D-"}
+
+
+def _conditions(results: list[PointResult]) -> list[tuple[bool, bool]]:
+    """The (collisions, avoid) conditions in ``results``: collisions off first."""
+    return sorted({r.point.condition for r in results}, key=lambda c: (c[0], c[1]))
 
 
 def _plt():
@@ -22,12 +29,14 @@ def _plt():
 
 def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Path) -> Path:
     """Robot-side success rate per throw and expected streak length against throw frequency,
-    collisions on and off (paper Fig. 5)."""
+    one curve per condition: collisions off, on without and on with collision-aware throwing
+    (paper Fig. 5, which has the first two)."""
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True)
-    for on, style in ((True, "o-"), (False, "s--")):
+    for cond in _conditions(results):
+        style = STYLES[cond]
         rows = sorted((r.point.frequency, r.summary) for r in results
-                      if r.point.collisions is on)
+                      if r.point.condition == cond)
         if not rows:
             continue
         f = np.array([x for x, _ in rows])
@@ -35,11 +44,11 @@ def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Pa
                          else 100.0 * s["robot_success_rate"] for _, s in rows])
         streak = np.array([np.nan if s["expected_streak"] is None else s["expected_streak"]
                            for _, s in rows])
-        label = "ball-ball collisions " + ("on" if on else "off")
+        label = condition_label(*cond)
         ax1.plot(f, rate, style, label=label)
         ax2.plot(f, streak, style, label=label)
     cycle = cfg.partner.cycle_time
-    for n in range(1, 5):
+    for n in range(1, MAX_BALLS + 1):
         for ax in (ax1, ax2):
             ax.axvline(n / cycle, color="0.8", lw=0.8, zorder=0)
         ax1.text(n / cycle, 101, f"{n} ball{'s' if n > 1 else ''}", ha="center", va="bottom",
@@ -64,20 +73,24 @@ def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Pa
 def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
                       balls: int | None = 3) -> Path:
     """Top-down maps of the partner's target touchdown points, green for a robot-side success
-    and red for a failure, collisions on (left) and off (right), pooled over the points of the
+    and red for a failure, one map per condition (collisions off, on without and on with
+    avoidance), pooled over the points of the
     ``balls``-ball regime (the paper pools the 3-ball frequencies; every point when None or
     when the sweep has none of that regime), with the workspace polygon and the robot's base
     (paper Fig. 6)."""
     if balls is not None and not any(r.point.balls == balls for r in results):
         balls = None
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 5.0), sharex=True, sharey=True)
+    conds = _conditions(results)
+    fig, axes = plt.subplots(1, len(conds), figsize=(5.0 * len(conds), 5.0), sharex=True,
+                             sharey=True, squeeze=False)
+    axes = axes[0]
     poly = np.array(cfg.catch.workspace)
-    for ax, on in zip(axes, (True, False), strict=True):
+    for ax, cond in zip(axes, conds, strict=True):
         pts, ok = [], []
         for r in results:
             p = r.point
-            if p.collisions is not on:
+            if p.condition != cond:
                 continue
             if balls is not None and p.balls != balls:
                 continue
@@ -95,9 +108,9 @@ def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
             ax.scatter(a[~k, 0], a[~k, 1], s=14, c="tab:red", marker="x",
                        label=f"failure ({(~k).sum()})")
             rate = 100.0 * k.mean()
-            ax.set_title(f"collisions {'on' if on else 'off'}: {rate:.1f} % of {k.size}")
+            ax.set_title(f"{condition_label(*cond)}: {rate:.1f} % of {k.size}", fontsize=10)
         else:
-            ax.set_title(f"collisions {'on' if on else 'off'}: no throws")
+            ax.set_title(f"{condition_label(*cond)}: no throws", fontsize=10)
         ax.set_xlabel("x [m] (forward)")
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)

@@ -152,8 +152,7 @@ def test_traffic_adds_the_partners_next_throws():
     assert sorted({round(p.t0, 6) for p in paths}) == pytest.approx(
         [4.0 + k * sigma for k in TIMING_SHIFTS])
     np.testing.assert_allclose(paths[0].p0, TARGET, atol=1e-9)
-    step = sigma * (TIMING_SHIFTS[1] - TIMING_SHIFTS[0])
-    assert paths[0].std == pytest.approx(0.5 * step * np.linalg.norm(v0))
+
 
 
 def test_the_traffic_model_reaches_past_the_landing_of_the_throw():
@@ -165,3 +164,17 @@ def test_the_traffic_model_reaches_past_the_landing_of_the_throw():
     assert m.rhythm is not None
     off = TrafficModel(build(Config, apply_overrides({}, ["planner.avoid_partner=false"])))
     assert off.rhythm is None
+
+
+def test_the_choice_scores_each_throw_as_its_own_path_would():
+    """choose() builds the variants' paths all at once; each one's slack is that of
+    thrown_path's path through slacks()."""
+    from juggle.planning.avoidance import slacks
+
+    vs = variants(0.4, TARGET, T, S)
+    others = [_blocker(1.4, 0.7), _blocker(1.35, 0.2)]
+    each = slacks([thrown_path(RELEASE, 1.0 + v.carry, v.target, v.flight_time) for v in vs],
+                  others, S)
+    c = choose(1.0, RELEASE, vs, others, S)
+    assert c.nominal_slack == pytest.approx(each[0])
+    assert c.slack == pytest.approx(each[vs.index(c.variant)])
