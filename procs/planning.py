@@ -99,6 +99,8 @@ def run(node: Node) -> None:
                 offsets.add(kind, tried.stats.total_time)
             solves.add(tried.stats.total_time * 1e3)
         d["decision"] = DECISIONS.index(decision.code)
+        d["slack"] = float("nan") if decision.slack is None else decision.slack
+        d["moved"] = decision.moved
         d["plan_seq"] = plan.seq
         traj = None if decision.plan is None else decision.plan.trajectory
         if traj is not None and online.too_late(node.clock.now(), rt.plan_late_max,

@@ -107,6 +107,8 @@ DECISION = record_dtype([  # t_call: the `now` of the planner call; latency: its
     ("pred_t", np.float64), ("pred_point", np.float64, (3,)), ("decision", np.int8),
     ("phase", "S12"), ("solve_s", np.float64), ("iterations", np.int32),
     ("plan_seq", np.uint64), ("reason", "S80"),
+    ("slack", np.float64),  # collision avoidance: the plan's clearance slack [m]; NaN: none
+    ("moved", np.bool_),  # ... its throw moved off the nominal one to keep clear
 ])
 CONTROL = record_dtype([
     ("t_tick", np.float64), ("period_err", np.float64), ("t_state", np.float64),

@@ -64,7 +64,7 @@ __all__ = ["TOLERANCE", "Difference", "PlannerComparison", "ReplayResult", "Trac
 TOLERANCE = 1e-9  # [s, m, rad, ...] absolute: the code is deterministic
 TRACKER_KINDS = ("accepted", "tracks", "ids", "phases", "state", "selected", "touchdown",
                  "events")
-PLANNER_KINDS = ("input", "decision", "plan")
+PLANNER_KINDS = ("input", "decision", "plan", "avoidance")
 
 Progress = Callable[[int, int], None]
 
@@ -478,6 +478,9 @@ class _PlannerCheck:
                 what = self._compare_plan(self.plans[j], decision)
                 if what:
                     found.append(("plan", what))
+            what = _compare_slack(rec, decision, self.tol)
+            if what:
+                found.append(("avoidance", what))
         if found:
             self.differing += 1
             for kind, what in found:
@@ -531,6 +534,21 @@ def _compare_input(rec: np.void, p: Prediction | None, tol: float) -> str:
     if dt > tol or dx > tol:
         return f"input: ball {p.ball} touchdown moved by {dt:.3g} s, {dx:.3g} m"
     return ""
+
+
+def _compare_slack(rec: np.void, decision: Decision, tol: float) -> str:
+    """How a replayed plan's collision avoidance differs from the recorded one ('' if not,
+    or if the log has no avoidance fields)."""
+    if "slack" not in (rec.dtype.names or ()):
+        return ""
+    live, new = float(rec["slack"]), decision.slack
+    new_f = math.nan if new is None else float(new)
+    same = (math.isnan(live) and math.isnan(new_f)) or live == new_f or (
+        math.isfinite(live) and math.isfinite(new_f) and abs(live - new_f) <= tol)
+    if same and bool(rec["moved"]) == decision.moved:
+        return ""
+    return (f"avoidance: recorded slack {live:.4g} m, moved {bool(rec['moved'])}; replayed "
+            f"{new_f:.4g} m, moved {decision.moved}")
 
 
 def _compare_balls(live: np.void, new: np.void, tol: float) -> list[tuple[str, str]]:

@@ -123,9 +123,23 @@ def test_planner_change_shows_as_plan_differences_and_strict_exits_1(live_run, u
     p = data["planner"]
     assert p["by_kind"].get("plan", 0) > 0 and p["max_state"] > 1e-6
     assert 0 < len(data["differences"]) <= 5
-    assert {d["kind"] for d in data["differences"]} <= {"input", "decision", "plan"}
+    assert {d["kind"] for d in data["differences"]} <= {"input", "decision", "plan",
+                                                        "avoidance"}
     assert data["total_differences"] >= len(data["differences"])
     assert p["decisions"] == unchanged[0].planner.decisions
+
+
+def test_a_replay_without_collision_avoidance_shows_where_the_live_planner_used_it(live_run):
+    """The live run planned with planner.avoid_collisions (the default): its decisions hold
+    each plan's clearance slack; replayed without it, those calls differ as avoidance."""
+    run = load_run(live_run.run_dir)
+    slack = run.channels["decisions"]["slack"]
+    assert np.isfinite(slack).any()  # the 3-ball run had balls in the way of its throws
+    proc = juggle("replay", str(live_run.run_dir), "--json", "--max-diffs", "50",
+                  "--set", "planner.avoid_collisions=false")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["planner"]["by_kind"].get("avoidance", 0) > 0
 
 
 def test_replay_config_takes_overrides_on_the_runs_own(live_run):

@@ -72,6 +72,9 @@ DESCRIPTION = {
     "session_replans": "replans in the session",
     "session_new_catch_ms_p50": "new catches of a lockstep session, median [ms]",
     "session_new_catch_ms_p95": "new catches of a lockstep session, p95 [ms] (target <= 50)",
+    "session_avoid_ms_p50": "collision avoidance per planner call of the session (the throw's "
+                            "choice and its check, planner.avoid_collisions), p50 [ms]",
+    "session_avoid_ms_p95": "... p95 [ms]",
     "session_new_catches": "new catches in the session",
     "replan_ms_p50": "synthetic warm-started replan, median [ms]",
     "replan_ms_p95": "synthetic warm-started replan, p95 [ms]",
@@ -111,11 +114,26 @@ def _session() -> dict[str, float]:
     catches."""
     import time
 
+    from juggle.planning.online import OnlinePlanner
     from juggle.sim.session import Session, SessionSettings
 
     cfg = load_config()
     calls: list[tuple[bool, float, int]] = []
+    avoid: list[float] = []  # collision avoidance's choice and check per planner call
     plan = Planner.plan
+    choose, check = OnlinePlanner._avoid, OnlinePlanner.plan_slack
+
+    def timed_choose(self, *a, **kw):  # type: ignore[no-untyped-def]
+        t = time.perf_counter()
+        out = choose(self, *a, **kw)
+        avoid.append(time.perf_counter() - t)
+        return out
+
+    def timed_check(self, *a, **kw):  # type: ignore[no-untyped-def]
+        t = time.perf_counter()
+        out = check(self, *a, **kw)
+        avoid[-1] += time.perf_counter() - t
+        return out
 
     def timed(self, problem, warm=None, **kw):  # type: ignore[no-untyped-def]
         t = time.perf_counter()
@@ -124,12 +142,15 @@ def _session() -> dict[str, float]:
         return out
 
     Planner.plan = timed  # type: ignore[method-assign]
+    OnlinePlanner._avoid = timed_choose  # type: ignore[method-assign]
+    OnlinePlanner.plan_slack = timed_check  # type: ignore[method-assign]
     try:
         session = Session(cfg, load_robot(), SessionSettings.from_config(
             cfg, throws=SESSION_THROWS, seed=0))
         session.run()
     finally:
         Planner.plan = plan  # type: ignore[method-assign]
+        OnlinePlanner._avoid, OnlinePlanner.plan_slack = choose, check  # type: ignore
     rep = [1e3 * t for w, t, _ in calls if w]
     new = [1e3 * t for w, t, _ in calls if not w]
     dense = [d > 0 for w, _, d in calls if w]
@@ -140,6 +161,8 @@ def _session() -> dict[str, float]:
         "session_replans": float(len(rep)),
         "session_new_catch_ms_p50": _q(new, 50), "session_new_catch_ms_p95": _q(new, 95),
         "session_new_catches": float(len(new)),
+        "session_avoid_ms_p50": _q([1e3 * t for t in avoid], 50),
+        "session_avoid_ms_p95": _q([1e3 * t for t in avoid], 95),
     }
 
 
