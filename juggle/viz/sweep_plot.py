@@ -82,7 +82,7 @@ def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
         balls = None
     plt = _plt()
     conds = _conditions(results)
-    fig, axes = plt.subplots(1, len(conds), figsize=(5.0 * len(conds), 5.0), sharex=True,
+    fig, axes = plt.subplots(1, len(conds), figsize=(4.2 * len(conds), 5.4), sharex=True,
                              sharey=True, squeeze=False)
     axes = axes[0]
     poly = np.array(cfg.catch.workspace)
