@@ -20,17 +20,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from juggle.config.schema import Config
-from juggle.planning.clearance import BallPath, Coefficients, approaches, coefficients
-from juggle.tracking.ballistics import GRAVITY
+from juggle.planning.clearance import (
+    BallPath,
+    Coefficients,
+    approaches,
+    coefficients,
+    required_clearance,
+)
+from juggle.tracking.ballistics import GRAVITY, G, velocity_to
 from juggle.tracking.phases import Phase
 from juggle.tracking.rhythm import PartnerRhythm
 
-G = float(-GRAVITY[2])  # [m/s^2]
+if TYPE_CHECKING:  # online.py imports this module
+    from juggle.planning.online import Prediction
+
 FLYING = (Phase.FLIGHT_TO_ROBOT, Phase.FLIGHT_TO_HUMAN)
 DIRECTIONS = 8  # target offsets on the tolerance circle
 TIMING_SHIFTS = (-2.0, -1.0, 0.0, 1.0, 2.0)  # a predicted launch at these sigmas
@@ -46,8 +55,7 @@ class AvoidSettings:
         the predictions added. release_std: of the robot's own ball's path [m].
         target_tolerance: how far from the nominal target a throw may come down [m].
         carry_window: (min, max) carry times a throw may take [s]. flight_band: how much
-        shorter or longer than the nominal flight time a throw may fly [s]. partner: predict the
-        partner's next throws from its rhythm. plane_z: the catch plane [m].
+        shorter or longer than the nominal flight time a throw may fly [s].
     """
 
     radius: float
@@ -57,22 +65,19 @@ class AvoidSettings:
     target_tolerance: float
     carry_window: tuple[float, float]
     flight_band: float
-    partner: bool
-    plane_z: float
 
     @classmethod
     def from_config(cls, cfg: Config) -> AvoidSettings:
         p = cfg.planner
         lo, hi = p.avoid_carry_window
         return cls(cfg.balls.radius, p.avoid_margin, p.avoid_sigmas, p.avoid_release_std,
-                   p.avoid_target_tolerance, (float(lo), float(hi)), p.avoid_flight_band,
-                   p.avoid_partner, cfg.catch.plane_z)
+                   p.avoid_target_tolerance, (float(lo), float(hi)), p.avoid_flight_band)
 
     def required(self, std_other: np.ndarray) -> np.ndarray:
         """The centre distance [m] the robot's ball must keep from balls whose predictions have
         ``std_other`` [m] (array)."""
-        return (2.0 * self.radius + self.sigmas * np.hypot(self.release_std, std_other)
-                + self.margin)
+        return np.asarray(required_clearance(self.radius, self.release_std, std_other,
+                                             self.margin, self.sigmas))
 
 
 FLIGHT_COST = 10.0  # a changed flight time only where no throw of the nominal one clears
@@ -191,7 +196,7 @@ def thrown_path(release: np.ndarray, t_release: float, target: np.ndarray,
     """The robot's ball from ``release`` (3,) at ``t_release`` to ``target`` (3,) in
     ``flight_time`` (drag-free)."""
     x = np.asarray(release, dtype=float)
-    v = (np.asarray(target, dtype=float) - x - 0.5 * GRAVITY * flight_time**2) / flight_time
+    v = velocity_to(x, np.asarray(target, dtype=float), flight_time)
     return BallPath(t_release, x, v, t_release + flight_time)
 
 
@@ -216,8 +221,8 @@ def throw_coefficients(release: np.ndarray, t_release: np.ndarray, target: np.nd
     from ``release`` (3,) at the times ``t_release`` (n,) to ``target`` (n, 3) in
     ``flight_time`` (n,), all at once."""
     x = np.asarray(release, dtype=float)[None, :]
-    tr, big_t = t_release[:, None], flight_time[:, None]
-    v = (target - x - 0.5 * GRAVITY * big_t**2) / big_t
+    tr = t_release[:, None]
+    v = velocity_to(x, target, flight_time[:, None])
     c1 = v - GRAVITY * tr
     c0 = x - v * tr + 0.5 * GRAVITY * tr * tr
     return c0, c1, t_release, t_release + flight_time
@@ -256,7 +261,7 @@ class TrafficModel:
 
     def observe(self, t: float, balls: list[Ball]) -> None:
         if self.rhythm is not None:
-            self.rhythm.observe(t, [(b[1], b[2], b[3], b[4]) for b in balls])
+            self.rhythm.observe(t, (b[1:5] for b in balls))
 
     def others(self, t: float, balls: list[Ball], exclude: int | None,
                t_catch: float) -> tuple[BallPath, ...]:
@@ -264,3 +269,13 @@ class TrafficModel:
         landed (:func:`traffic`)."""
         horizon = max(0.0, t_catch - t) + self.after
         return tuple(traffic(t, balls, exclude, self.rhythm, self.plane_z, horizon))
+
+    def update(self, t: float, balls: list[Ball],
+               prediction: Prediction | None) -> Prediction | None:
+        """One tracker output at ``t`` as the planner reads it: the rhythm observes its
+        ``balls``, and ``prediction`` (if any) gains the other balls' paths. The lockstep
+        session, the planning process and the replay call this for the same outputs."""
+        self.observe(t, balls)
+        if prediction is None:
+            return None
+        return replace(prediction, others=self.others(t, balls, prediction.ball, prediction.t))

@@ -111,9 +111,10 @@ def clearance(path: BallPath, others: Iterable[BallPath]) -> tuple[float, float]
     return best
 
 
-def required_clearance(radius: float, std_a: float, std_b: float, margin: float,
-                       k: float = 2.0) -> float:
+def required_clearance(radius: float, std_a: float | np.ndarray, std_b: float | np.ndarray,
+                       margin: float, k: float = 2.0) -> float | np.ndarray:
     """The centre distance [m] two balls of ``radius`` [m] must keep: touching at ``2 radius``,
     plus ``k`` standard deviations of their predictions' combined position uncertainty
-    (``std_a``, ``std_b`` [m]), plus a ``margin`` [m]."""
-    return 2.0 * radius + k * math.hypot(std_a, std_b) + margin
+    (``std_a``, ``std_b`` [m]; arrays give an array), plus a ``margin`` [m]."""
+    need = 2.0 * radius + k * np.hypot(std_a, std_b) + margin
+    return float(need) if np.ndim(need) == 0 else need

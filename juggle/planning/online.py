@@ -259,15 +259,13 @@ class OnlinePlanner:
             self.stats.skipped_small += 1
             return Decision(None, phase, "the plan stands: the prediction moved too little")
         q, qd, qdd = self.state_at(t0)
-        carry, target = self.carry_for(prediction, same), None
+        carry, target, flight = self.carry_for(prediction, same), None, None
         choice = self._avoid(prediction, same, carry)
         if choice is not None:
             v = choice.variant
             carry = None if v.carry == self.carry_time else v.carry
             target = None if not np.any(v.target != self.target) else v.target
             flight = None if v.flight_time == self.flight_time else v.flight_time
-        else:
-            flight = None
         problem = CatchThrowProblem(t0, q, qd, qdd, prediction.t, np.asarray(prediction.point),
                                     target=target, incoming=prediction.velocity,
                                     carry_time=carry, flight_time=flight)

@@ -39,7 +39,7 @@ from juggle.planning.sqp import (
 from juggle.planning.trajectory import NJ, NS, JointTrajectory
 from juggle.planning.transcription import Transcription
 from juggle.planning.verify import Verification, verify
-from juggle.tracking.ballistics import GRAVITY
+from juggle.tracking.ballistics import GRAVITY, velocity_to
 
 
 @dataclass(frozen=True)
@@ -254,7 +254,7 @@ class Planner:
         x_rel = self.kin.pose(q_release).position
         target = s.target if problem.target is None else problem.target
         big_t = problem.flight_time_in(s)
-        v_rel = (target - x_rel - 0.5 * GRAVITY * big_t**2) / big_t
+        v_rel = velocity_to(x_rel, target, big_t)
         pinv = np.linalg.pinv(jac[:3])
         qd_rel = np.clip(pinv @ v_rel, -0.9 * s.limits.qd_max, 0.9 * s.limits.qd_max)
         # release acceleration: x'' = J q'' + J' q' = g

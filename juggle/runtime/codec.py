@@ -7,7 +7,6 @@ the live processes, the logger, the loader and the replay share one encoding.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -107,19 +106,15 @@ def prediction_of(rec: np.void | np.ndarray, plane_z: float | None = None,
 
 def with_traffic(model: TrafficModel | None, rec: np.void | np.ndarray,
                  prediction: Prediction | None) -> Prediction | None:
-    """Collision avoidance's view of a ``balls`` record the planner reads: the partner's
-    rhythm observes its balls, and ``prediction`` gains the other balls' paths (unchanged
-    without a ``model``: avoidance off). The planning process and the replay call this for
-    the same records in the same order."""
+    """Collision avoidance's view of a ``balls`` record the planner reads
+    (:meth:`TrafficModel.update <juggle.planning.avoidance.TrafficModel.update>` with the
+    record's balls; ``prediction`` unchanged without a ``model``: avoidance off). The planning
+    process and the replay call this for the same records in the same order."""
     if model is None:
         return prediction
     if isinstance(rec, np.ndarray) and rec.ndim == 1:
         rec = rec[0]
-    balls, t = balls_of(rec), float(rec["t_frame"])
-    model.observe(t, balls)
-    if prediction is None:
-        return None
-    return replace(prediction, others=model.others(t, balls, prediction.ball, prediction.t))
+    return model.update(float(rec["t_frame"]), balls_of(rec), prediction)
 
 
 def balls_of(rec: np.void | np.ndarray) -> list[Ball]:

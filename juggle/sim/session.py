@@ -298,11 +298,6 @@ class Session:
             for e in out.events:
                 self.log.event(e)
         self._label_predictions(out)
-        balls = None
-        if self.traffic is not None:
-            balls = [(b.id, b.phase, b.phase_since, b.position, b.velocity,
-                      float(np.linalg.norm(b.position_std))) for b in out.balls]
-            self.traffic.observe(float(out.t), balls)
         prediction = None
         if out.selected is not None and out.selected_touchdown is not None:
             td = out.selected_touchdown
@@ -312,11 +307,12 @@ class Session:
                           if b.phase is Phase.FLIGHT_TO_ROBOT]
                 next_t = next_touchdown(flying, out.selected, float(out.t),
                                         self.cfg.catch.plane_z, self.workspace)
-            others: tuple = ()
-            if self.traffic is not None and balls is not None:
-                others = self.traffic.others(float(out.t), balls, out.selected, float(td.t))
             prediction = Prediction(out.selected, float(td.t), np.asarray(td.position),
-                                    np.asarray(td.velocity), next_t, others)
+                                    np.asarray(td.velocity), next_t)
+        if self.traffic is not None:
+            balls = [(b.id, b.phase, b.phase_since, b.position, b.velocity,
+                      float(np.linalg.norm(b.position_std))) for b in out.balls]
+            prediction = self.traffic.update(float(out.t), balls, prediction)
         decision = self.online.update(now, prediction)
         if decision.plan is not None and decision.plan.trajectory is not None:
             traj = decision.plan.trajectory

@@ -73,9 +73,6 @@ class PartnerRhythm:
             if same:
                 self.launches[same[0]] = launch
                 continue
-            if self.launches and launch.t < self.launches[0].t and \
-                    len(self.launches) >= self.window:
-                continue  # older than everything kept
             self.launches.append(launch)
             self.launches.sort(key=lambda x: x.t)
             del self.launches[:-self.window]
