@@ -233,13 +233,23 @@ def choose(t_catch: float, release: np.ndarray, options: list[ThrowVariant],
     """The variant of ``options`` (the nominal one first) with the least cost that keeps its
     ball clear of ``others``, or, with none clear, the one with the most slack. ``release``
     (3,): where the ball is expected to leave the funnel; the variant's release time is
-    ``t_catch`` + its carry."""
+    ``t_catch`` + its carry. The variants of another flight time than the nominal one's are
+    scored only when none of the nominal one's clears: they cost more than any of those
+    (:data:`FLIGHT_COST`), so the choice is the same as scoring all."""
     if not others:
         return Choice(options[0], math.inf, math.inf)
     paths = throw_coefficients(
         release, t_catch + np.array([v.carry for v in options]),
         np.array([v.target for v in options]), np.array([v.flight_time for v in options]))
-    sl = _slacks(paths, others, s)
+    same = np.array([v.flight_time == options[0].flight_time for v in options])
+    sl = np.full(len(options), -math.inf)
+    for tier in (np.flatnonzero(same), np.flatnonzero(~same)):
+        if tier.size:
+            part: Coefficients = (paths[0][tier], paths[1][tier], paths[2][tier],
+                                  paths[3][tier])
+            sl[tier] = _slacks(part, others, s)
+        if np.any(sl >= 0.0):
+            break
     clear = np.flatnonzero(sl >= 0.0)
     if clear.size:
         costs = np.array([options[i].cost for i in clear])

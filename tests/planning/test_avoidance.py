@@ -178,3 +178,25 @@ def test_the_choice_scores_each_throw_as_its_own_path_would():
     c = choose(1.0, RELEASE, vs, others, S)
     assert c.nominal_slack == pytest.approx(each[0])
     assert c.slack == pytest.approx(each[vs.index(c.variant)])
+
+
+def test_scoring_the_other_flight_times_only_when_needed_changes_no_choice():
+    """choose() scores the variants of another flight time only when none of the nominal
+    one's clears; the choice is the one scoring all of them would make."""
+    from juggle.planning.avoidance import slacks
+
+    rng = np.random.default_rng(11)
+    vs = variants(0.4, TARGET, T, S)
+    paths = [thrown_path(RELEASE, 1.0 + v.carry, v.target, v.flight_time) for v in vs]
+    kinds = set()
+    for _ in range(40):
+        others = [_blocker(1.0 + rng.uniform(0.3, 0.5), rng.uniform(0.1, 0.8))
+                  for _ in range(rng.integers(1, 12))]
+        each = slacks(paths, others, S)
+        clear = [i for i in range(len(vs)) if each[i] >= 0]
+        want = (min(clear, key=lambda i: (vs[i].cost, -each[i])) if clear
+                else int(np.argmax(each)))
+        c = choose(1.0, RELEASE, vs, others, S)
+        assert c.variant is vs[want] and c.slack == pytest.approx(each[want])
+        kinds.add("none" if not clear else "band" if vs[want].flight_time != T else "nominal")
+    assert kinds == {"none", "band", "nominal"}  # every branch taken
