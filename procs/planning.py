@@ -101,6 +101,8 @@ def run(node: Node) -> None:
         d["decision"] = DECISIONS.index(decision.code)
         d["slack"] = float("nan") if decision.slack is None else decision.slack
         d["moved"] = decision.moved
+        d["funnel_slack"] = (float("nan") if decision.funnel_slack is None
+                             else decision.funnel_slack)
         d["plan_seq"] = plan.seq
         traj = None if decision.plan is None else decision.plan.trajectory
         if traj is not None and online.too_late(node.clock.now(), rt.plan_late_max,

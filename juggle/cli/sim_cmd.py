@@ -157,6 +157,8 @@ def print_summary(console: Console, s: dict) -> None:
     if av is not None:
         head.add_row("collision avoidance: throws moved / avoided / no clear throw",
                      f"{av['moved']} / {av['avoided']} / {av['unclear']}")
+        head.add_row("funnel planned closer to another ball than the clearance",
+                     f"{av['funnel_close']} throws")
     head.add_row("simulated / wall time", f"{s['sim_time']:.1f} s / {s['wall_time']:.1f} s")
     head.add_row("speed factor against real time", f"{_f(s['speed_factor'], '.2f')} x")
     console.print(head)

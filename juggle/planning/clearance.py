@@ -12,6 +12,12 @@ line from the origin, in closed form (:func:`closest_approach`). Air drag bends 
 few millimetres over a flight of a second (balls.drag_k ~ 0.01 1/m), well inside the margins of
 :func:`required_clearance`.
 
+The funnel is the other thing a ball in flight can meet: while the arm catches one ball, carries
+and throws it, the balls it is not catching must stay clear of the funnel. Its path is known at
+sample times only (the planned joint trajectory through the forward kinematics), so
+:func:`moving_approaches` takes the least distance over samples; the funnel counts as a sphere
+(:data:`FUNNEL_REACH` about :data:`FUNNEL_CENTRE` up its axis) that holds its walls.
+
 Positions [m], velocities [m/s], times [s]; gravity along -z.
 """
 
@@ -24,6 +30,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from juggle.tracking.ballistics import GRAVITY
+
+# The funnel as a sphere: its walls (juggle/model/assets/wam4_funnel.xml, boxes 0.03-0.085 m
+# from the axis up to 0.09 m above the funnel origin) lie within FUNNEL_REACH of the point
+# FUNNEL_CENTRE up the axis from the origin.
+FUNNEL_CENTRE = 0.04  # [m]
+FUNNEL_REACH = 0.1  # [m]
 
 
 @dataclass(frozen=True)
@@ -118,3 +130,20 @@ def required_clearance(radius: float, std_a: float | np.ndarray, std_b: float | 
     (``std_a``, ``std_b`` [m]; arrays give an array), plus a ``margin`` [m]."""
     need = 2.0 * radius + k * np.hypot(std_a, std_b) + margin
     return float(need) if np.ndim(need) == 0 else need
+
+
+def moving_approaches(times: np.ndarray, points: np.ndarray,
+                      others: list[BallPath]) -> np.ndarray:
+    """(len(others),) the least centre distance [m] of a point at ``points`` (n, 3) at
+    ``times`` (n,) [s] from each of ``others``, over the samples where that one flies (inf
+    where none does). Sampled: between two samples it can come closer by up to half the
+    sample step times the relative speed."""
+    times = np.asarray(times, dtype=float)
+    if not others or times.size == 0:
+        return np.full(len(others), math.inf)
+    c0, c1, t0, te = coefficients(others)
+    t = times[:, None, None]
+    pos = c0[None] + c1[None] * t + 0.5 * GRAVITY * t * t  # (n, m, 3)
+    d = np.linalg.norm(np.asarray(points, dtype=float)[:, None, :] - pos, axis=2)
+    d = np.where((times[:, None] >= t0[None]) & (times[:, None] <= te[None]), d, math.inf)
+    return d.min(axis=0)

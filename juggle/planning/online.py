@@ -40,7 +40,7 @@ from juggle.planning.avoidance import (
     variants,
 )
 from juggle.planning.carry import choose_carry
-from juggle.planning.clearance import BallPath
+from juggle.planning.clearance import FUNNEL_CENTRE, FUNNEL_REACH, BallPath, moving_approaches
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem
 from juggle.planning.schedule import PlanSchedule
@@ -51,6 +51,7 @@ IDLE = "idle"
 VACANT = "vacant"
 CARRY = "carry"
 RECOVERY = "recovery"
+FUNNEL_STEP = 0.01  # [s] between the samples of the funnel's path (funnel_slack)
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,7 @@ class Decision:
     attempted: Plan | None = None
     slack: float | None = None  # the plan's clearance slack [m] (collision avoidance on)
     moved: bool = False  # the throw was moved off the nominal one to keep clear
+    funnel_slack: float | None = None  # the funnel's clearance slack from the other balls [m]
 
     @property
     def code(self) -> str:
@@ -106,6 +108,7 @@ class OnlineStats:
     withdrawn: int = 0
     avoid_moved: int = 0  # plans whose throw was moved to keep clear of the other balls
     avoid_unclear: int = 0  # plans with no throw that kept clear (the best one was made)
+    funnel_close: int = 0  # plans whose funnel path comes closer to another ball than needed
     solve_times: list[float] = field(default_factory=list)
 
 
@@ -281,11 +284,13 @@ class OnlinePlanner:
             self.stats.cold += 1
         if plan.release is not None:
             self._release_offset = plan.release[0] - plan.problem.catch
-        slack = None
+        slack = funnel = None
         if choice is not None:
             slack = self.plan_slack(plan, prediction.others)
+            funnel = self.funnel_slack(plan, prediction.others, now)
             self.stats.avoid_moved += choice.moved
             self.stats.avoid_unclear += slack < 0.0
+            self.stats.funnel_close += funnel < 0.0
         self._previous = (self.current, self.ball)
         self.current, self.ball = plan, prediction.ball
         if plan.trajectory is not None:
@@ -293,7 +298,7 @@ class OnlinePlanner:
             self.schedule.add(plan.trajectory)
         kind = "replanned" if same else "new catch"
         return Decision(plan, phase, f"{kind}: {plan.status} in {plan.stats.iterations} "
-                        "iterations", plan, slack, choice is not None and choice.moved)
+                        "iterations", plan, slack, choice is not None and choice.moved, funnel)
 
     # -- collision-aware throwing ------------------------------------------------------------
 
@@ -307,6 +312,28 @@ class OnlinePlanner:
         flight = self.flight_time if p.flight_time is None else p.flight_time
         path = thrown_path(plan.release[0], plan.grid.t_release, target, flight)
         return float(slacks([path], list(others), self.avoid)[0])
+
+    def funnel_slack(self, plan: Plan, others: tuple[BallPath, ...], now: float) -> float:
+        """The clearance slack [m] of ``plan``'s funnel from ``others`` (the balls it does not
+        catch, and the partner's next throws) from ``now`` to the end of the follow-through
+        after its release: the least distance of the funnel's sphere
+        (:data:`~juggle.planning.clearance.FUNNEL_REACH`) from a ball's centre, every
+        :data:`FUNNEL_STEP`, less the ball's radius, its prediction's uncertainty and the
+        margin (inf without a trajectory, a release or others)."""
+        traj, s = plan.trajectory, self.avoid
+        if traj is None or plan.release is None or s is None or not others:
+            return float("inf")
+        t_from = max(now, traj.t_start)
+        t_until = min(traj.t_end, plan.grid.t_release + self.follow_through)
+        if t_until < t_from:
+            return float("inf")
+        times = np.arange(t_from, t_until + 1e-9, FUNNEL_STEP)
+        q, qd, qdd, _ = traj.sample_many(times)
+        m = self.planner.chain.motion(q, qd, qdd, jacobians=False)
+        centre = m.x + FUNNEL_CENTRE * m.axis
+        d = moving_approaches(times, centre, list(others))
+        std = np.array([o.std for o in others])
+        return float(np.min(d - (FUNNEL_REACH + s.radius + s.sigmas * std + s.margin)))
 
     def release_guess(self, catch: np.ndarray) -> np.ndarray:
         """Where a new catch at ``catch`` (3,) [m] is expected to release its ball (3,) [m]:

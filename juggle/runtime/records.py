@@ -109,6 +109,7 @@ DECISION = record_dtype([  # t_call: the `now` of the planner call; latency: its
     ("plan_seq", np.uint64), ("reason", "S80"),
     ("slack", np.float64),  # collision avoidance: the plan's clearance slack [m]; NaN: none
     ("moved", np.bool_),  # ... its throw moved off the nominal one to keep clear
+    ("funnel_slack", np.float64),  # ... the funnel's clearance slack from the other balls [m]
 ])
 CONTROL = record_dtype([
     ("t_tick", np.float64), ("period_err", np.float64), ("t_state", np.float64),

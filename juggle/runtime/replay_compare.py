@@ -42,12 +42,23 @@ def compare_slack(rec: np.void, decision: Decision, tol: float) -> str:
         return ""
     live, new = float(rec["slack"]), decision.slack
     new_f = math.nan if new is None else float(new)
-    same = (math.isnan(live) and math.isnan(new_f)) or live == new_f or (
-        math.isfinite(live) and math.isfinite(new_f) and abs(live - new_f) <= tol)
-    if same and bool(rec["moved"]) == decision.moved:
+    same = _same(live, new_f, tol) and bool(rec["moved"]) == decision.moved
+    if "funnel_slack" in (rec.dtype.names or ()):  # logs since the funnel's clearance
+        f_live = float(rec["funnel_slack"])
+        f_new = math.nan if decision.funnel_slack is None else float(decision.funnel_slack)
+        if not _same(f_live, f_new, tol):
+            return (f"avoidance: recorded funnel slack {f_live:.4g} m; replayed "
+                    f"{f_new:.4g} m")
+    if same:
         return ""
     return (f"avoidance: recorded slack {live:.4g} m, moved {bool(rec['moved'])}; replayed "
             f"{new_f:.4g} m, moved {decision.moved}")
+
+
+def _same(a: float, b: float, tol: float) -> bool:
+    """Two slacks agree: both NaN, equal (inf), or within ``tol``."""
+    return (math.isnan(a) and math.isnan(b)) or a == b or (
+        math.isfinite(a) and math.isfinite(b) and abs(a - b) <= tol)
 
 
 def compare_balls(live: np.void, new: np.void, tol: float) -> list[tuple[str, str]]:

@@ -156,11 +156,14 @@ def _avoidance(done: list[ThrowRecord]) -> dict[str, int]:
     """Collision avoidance over the decided throws (ground truth): throws whose plan moved the
     throw to keep clear (``moved``) and of them those that then met no ball (``avoided``);
     throws planned without a clear throw (``unclear``); throws that touched a ball
-    (``suffered``, the summary's ``collisions``)."""
+    (``suffered``, the summary's ``collisions``); throws whose plan took the funnel closer to
+    another ball than the clearance (``funnel_close``, predicted)."""
     return {"moved": sum(r.moved for r in done),
             "avoided": sum(r.moved and not r.collided for r in done),
             "unclear": sum(r.slack is not None and r.slack < 0 for r in done),
-            "suffered": sum(r.collided for r in done)}
+            "suffered": sum(r.collided for r in done),
+            "funnel_close": sum(r.funnel_slack is not None and r.funnel_slack < 0
+                                for r in done)}
 
 
 def _num(x: float) -> float | None:
@@ -330,6 +333,7 @@ class Session:
                 if decision.slack is not None:
                     active[ball].slack = decision.slack
                     active[ball].moved = decision.moved
+                    active[ball].funnel_slack = decision.funnel_slack
 
     def _label_predictions(self, out) -> None:  # out: TrackerOutput
         for b in out.balls:

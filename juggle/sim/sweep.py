@@ -183,7 +183,7 @@ POINT_COLUMNS = ("frequency", "collisions", "avoid", "balls", "throws_to_robot",
                  "robot_success_rate", "expected_streak", "max_streak", "speed_factor",
                  "wall_time")
 THROW_COLUMNS = ("frequency", "collisions", "avoid", "index", "t", "target_x", "target_y",
-                 "outcome", "success", "collided", "moved", "slack")
+                 "outcome", "success", "collided", "moved", "slack", "funnel_slack")
 
 
 def write_csv(results: list[PointResult], out_dir: Path) -> tuple[Path, Path]:
@@ -211,5 +211,5 @@ def write_csv(results: list[PointResult], out_dir: Path) -> tuple[Path, Path]:
                 w.writerow([r.point.frequency, r.point.collisions, r.point.avoid, t["index"],
                             t["t"], t["target"][0], t["target"][1], t["outcome"],
                             t["outcome"] == "success", t.get("collided"), t.get("moved"),
-                            t.get("slack")])
+                            t.get("slack"), t.get("funnel_slack")])
     return points, throws

@@ -53,6 +53,8 @@ class ThrowRecord:
         slack: the clearance slack of the robot's last plan for it [m] (collision avoidance
         on: predicted distance from the other balls minus the clearance needed; None: off or
         not planned). moved: that plan's throw was moved off the nominal one to keep clear.
+        funnel_slack: that plan's funnel clearance slack from the other balls [m] (the same
+        terms, the funnel a sphere; :meth:`juggle.planning.online.OnlinePlanner.funnel_slack`).
     """
 
     index: int
@@ -71,6 +73,7 @@ class ThrowRecord:
     attempt: int = 0
     slack: float | None = None
     moved: bool = False
+    funnel_slack: float | None = None
 
     @property
     def caught(self) -> bool:
@@ -146,4 +149,6 @@ class ThrowRecord:
             "slack": None if self.slack is None or not math.isfinite(self.slack)
             else round(self.slack, 4),
             "moved": self.moved,
+            "funnel_slack": None if self.funnel_slack is None
+            or not math.isfinite(self.funnel_slack) else round(self.funnel_slack, 4),
         }

@@ -9,6 +9,7 @@ from juggle.planning.clearance import (
     BallPath,
     clearance,
     closest_approach,
+    moving_approaches,
     required_clearance,
 )
 
@@ -52,3 +53,19 @@ def test_no_overlap_no_approach_and_the_closest_of_several():
 def test_required_clearance_adds_radius_uncertainty_and_margin():
     assert required_clearance(0.034, 0.03, 0.04, 0.02) == pytest.approx(0.068 + 0.1 + 0.02)
     assert required_clearance(0.034, 0.0, 0.0, 0.0) == pytest.approx(0.068)
+
+
+def test_a_moving_point_against_a_falling_ball_by_hand():
+    """A ball dropped from rest at (0.3, 0, 1) at t = 0 and a point resting at (0, 0, 1):
+    the distance is sqrt(0.3^2 + (g t^2 / 2)^2), least at the first sample in the flight."""
+    ball = BallPath(0.0, np.array([0.3, 0.0, 1.0]), np.zeros(3), 1.0)
+    far = BallPath(5.0, np.zeros(3), np.zeros(3), 6.0)  # flies after every sample
+    times = np.linspace(0.5, 1.5, 11)
+    points = np.tile([0.0, 0.0, 1.0], (11, 1))
+    d = moving_approaches(times, points, [ball, far])
+    assert d[0] == pytest.approx(math.hypot(0.3, 9.81 * 0.25 / 2))
+    assert d[1] == math.inf
+    # a point that moves along with the ball stays 0.3 away
+    along = np.array([ball.position(t) - [0.3, 0.0, 0.0] for t in times])
+    assert moving_approaches(times, along, [ball])[0] == pytest.approx(0.3)
+    assert moving_approaches(times, points, []).shape == (0,)

@@ -266,3 +266,31 @@ def test_a_ball_in_the_way_moves_the_throw_and_the_plan_keeps_clear(planner):
         assert d2.plan.problem.target is None
     else:
         np.testing.assert_array_equal(d2.plan.problem.target, p.target)
+
+
+def test_the_funnel_slack_sees_a_ball_on_the_funnels_path(planner):
+    """A ball hanging where the funnel will be 0.2 s before the catch: the plan's funnel
+    slack is short by about the funnel's reach; the same ball 1 m away leaves room."""
+    from juggle.planning.clearance import FUNNEL_CENTRE, FUNNEL_REACH, BallPath
+
+    online = OnlinePlanner(planner, CFG)
+    d = online.update(0.0, _catch(0.7))
+    plan = d.plan
+    t = 0.5
+    q, qd, qdd = plan.trajectory.sample(t)
+    m = planner.chain.motion(q[None], qd[None], qdd[None], jacobians=False)
+    at = m.x[0] + FUNNEL_CENTRE * m.axis[0]
+    hanging = BallPath(t - 0.005, at, np.zeros(3), t + 0.005)
+    s = online.avoid
+    need = FUNNEL_REACH + s.radius + s.margin
+    assert online.funnel_slack(plan, (hanging,), 0.0) == pytest.approx(-need, abs=0.02)
+    away = BallPath(t - 0.005, at + [0.0, 0.0, 1.0], np.zeros(3), t + 0.005)
+    assert online.funnel_slack(plan, (away,), 0.0) == pytest.approx(1.0 - need, abs=0.02)
+    # after the follow-through, or before now, the funnel's path is not looked at
+    assert online.funnel_slack(plan, (hanging,), 0.6) == float("inf")
+    late = BallPath(plan.grid.t_release + 0.4, at, np.zeros(3), plan.grid.t_release + 0.5)
+    assert online.funnel_slack(plan, (late,), 0.0) == float("inf")
+    # the decision carries it when avoidance is on and something is in the air
+    fresh = OnlinePlanner(planner, CFG)
+    d = fresh.update(0.0, Prediction(1, 0.7, _catch(0.7).point, others=(hanging,)))
+    assert d.funnel_slack is not None and d.funnel_slack < 0 and fresh.stats.funnel_close == 1

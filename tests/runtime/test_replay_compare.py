@@ -19,9 +19,10 @@ def test_deviation_treats_unused_fields_as_equal_and_a_missing_value_as_far():
     assert deviation([], []) == 0.0
 
 
-def _decision_record(slack=math.nan, moved=False, ball=1, t=0.7, point=(0.5, 0.1, 1.0)):
+def _decision_record(slack=math.nan, moved=False, ball=1, t=0.7, point=(0.5, 0.1, 1.0),
+                     funnel=math.nan):
     rec = np.zeros(1, dtype=DECISION)[0]
-    rec["slack"], rec["moved"] = slack, moved
+    rec["slack"], rec["moved"], rec["funnel_slack"] = slack, moved, funnel
     rec["ball"], rec["pred_t"], rec["pred_point"] = ball, t, point
     return rec
 
@@ -37,6 +38,14 @@ def test_the_avoidance_of_a_call_is_compared_with_nan_as_none():
     # a log of before collision avoidance: nothing to compare
     old = np.zeros(1, dtype=[("ball", np.int32)])[0]
     assert compare_slack(old, same, 1e-9) == ""
+    # the funnel's clearance, where the log has it
+    funnel = Decision(None, "idle", "x", slack=0.012, moved=True, funnel_slack=-0.05)
+    assert compare_slack(_decision_record(0.012, True, funnel=-0.05), funnel, 1e-9) == ""
+    assert compare_slack(_decision_record(0.012, True, funnel=0.3), funnel, 1e-9) == (
+        "avoidance: recorded funnel slack 0.3 m; replayed -0.05 m")
+    before = np.zeros(1, dtype=[("slack", np.float64), ("moved", np.bool_)])[0]
+    before["slack"], before["moved"] = 0.012, True
+    assert compare_slack(before, funnel, 1e-9) == ""  # a log of before the funnel's
 
 
 def test_a_calls_input_is_the_same_ball_and_touchdown():
