@@ -33,6 +33,17 @@ class PlannerConfig:
         0.35, "Adaptive carry: the approach time left to the next ball after the "
         "follow-through [s].", gt=0, le=2.0,
     )
+    beat_cycle: bool = setting(
+        True, "The catch cycle fits the partner's beat: where the partner's period between "
+        "throws (juggle.tracking.rhythm) is shorter than carry_time + follow_through + "
+        "next_approach, the carry and the follow-through shrink in proportion (the carry to "
+        "no less than beat_carry_min, the follow-through to no less than cone_time + 0.02 s); "
+        "false: they stay fixed, as in the paper.",
+    )
+    beat_carry_min: float = setting(
+        0.2, "The shortest carry the beat cycle takes [s] (planner.beat_cycle).", gt=0.05,
+        le=2.0,
+    )
     recovery_time: float = setting(0.6, "Release to rest at robot.rest_q [s].", gt=0.1, le=3.0)
     cone_time: float = setting(
         0.1, "Clean-release window epsilon [s]: the ball must stay in the funnel's cone this "
@@ -198,6 +209,10 @@ class PlannerConfig:
         if self.carry_min is not None and self.carry_min > self.carry_time:
             raise ConfigError(f"{join_key(prefix, 'carry_min')} = {self.carry_min:g}: must not "
                               f"exceed {join_key(prefix, 'carry_time')} = {self.carry_time:g}")
+        if self.beat_carry_min > self.carry_time:
+            raise ConfigError(f"{join_key(prefix, 'beat_carry_min')} = {self.beat_carry_min:g}: "
+                              f"must not exceed {join_key(prefix, 'carry_time')} = "
+                              f"{self.carry_time:g}")
         if self.min_lead >= self.max_lead:
             raise ConfigError(f"{join_key(prefix, 'min_lead')} = {self.min_lead:g}: must be below "
                               f"{join_key(prefix, 'max_lead')} = {self.max_lead:g}")

@@ -157,7 +157,7 @@ def traffic(t: float, balls: Iterable[Ball], exclude: int | None,
             t0 = t_launch + shift * sigma
             for s in shapes:
                 end = t0 + descend_time(float(s.p0[2]), float(s.v0[2]), plane_z)
-                out.append(BallPath(t0, s.p0, s.v0, end))
+                out.append(BallPath(t0, s.p0, s.v0, end, predicted=True))
     return out
 
 
@@ -261,13 +261,23 @@ def choose(t_catch: float, release: np.ndarray, options: list[ThrowVariant],
 
 class TrafficModel:
     """The other balls' paths for each plan, over a session: :meth:`observe` every tracker
-    output (the partner's rhythm learns from it), :meth:`others` for a prediction."""
+    output (the partner's rhythm learns from it), :meth:`others` for a prediction; and the
+    partner's beat (``planner.beat_cycle``). :meth:`wanted`: whether a configuration needs
+    one."""
 
     def __init__(self, cfg: Config) -> None:
         p = cfg.planner
-        self.rhythm = PartnerRhythm() if p.avoid_partner else None
+        self.avoid, self.beat_cycle = p.avoid_collisions, p.beat_cycle
+        self.phantoms = p.avoid_collisions and p.avoid_partner
+        self.rhythm = PartnerRhythm() if self.phantoms or p.beat_cycle else None
         self.plane_z = cfg.catch.plane_z
         self.after = float(max(p.avoid_carry_window)) + cfg.throw.flight_time  # catch -> landing
+
+    @staticmethod
+    def wanted(cfg: Config) -> bool:
+        """Whether the planner reads a traffic model: collision avoidance or the beat cycle
+        is on."""
+        return cfg.planner.avoid_collisions or cfg.planner.beat_cycle
 
     def observe(self, t: float, balls: list[Ball]) -> None:
         if self.rhythm is not None:
@@ -277,15 +287,21 @@ class TrafficModel:
                t_catch: float) -> tuple[BallPath, ...]:
         """Every other ball's path from ``t`` until the throw of the catch at ``t_catch`` has
         landed (:func:`traffic`)."""
+        if not self.avoid:
+            return ()
         horizon = max(0.0, t_catch - t) + self.after
-        return tuple(traffic(t, balls, exclude, self.rhythm, self.plane_z, horizon))
+        return tuple(traffic(t, balls, exclude, self.rhythm if self.phantoms else None,
+                             self.plane_z, horizon))
 
     def update(self, t: float, balls: list[Ball],
                prediction: Prediction | None) -> Prediction | None:
         """One tracker output at ``t`` as the planner reads it: the rhythm observes its
-        ``balls``, and ``prediction`` (if any) gains the other balls' paths. The lockstep
-        session, the planning process and the replay call this for the same outputs."""
+        ``balls``, and ``prediction`` (if any) gains the other balls' paths (collision
+        avoidance on) and the partner's period (the beat cycle on). The lockstep session, the
+        planning process and the replay call this for the same outputs."""
         self.observe(t, balls)
         if prediction is None:
             return None
-        return replace(prediction, others=self.others(t, balls, prediction.ball, prediction.t))
+        beat = self.rhythm.beat() if self.beat_cycle and self.rhythm is not None else None
+        return replace(prediction, others=self.others(t, balls, prediction.ball, prediction.t),
+                       beat=None if beat is None else beat[0])

@@ -15,7 +15,15 @@ With ``planner.carry_min`` set, a new catch carries only as long as leaves the n
 
 rounded down to ``CARRY_STEP`` (so that replans of one ball do not chase every new prediction of
 the next). ``t_next`` is the earliest predicted touchdown, inside the workspace, of another ball
-in flight to the robot (:func:`next_touchdown`), from the tracker's states. Times [s].
+in flight to the robot (:func:`next_touchdown`), from the tracker's states.
+
+A partner juggling fast leaves one period ``T`` between catches for the whole cycle: carry,
+follow-through and the approach to the next ball. At the 5-ball rate (T = 0.73 s) the paper's
+0.4 s carry and our 0.25 s follow-through leave 0.08 s of approach, and half the balls got no
+plan (BENCHMARKS.md, sim). With ``planner.beat_cycle``, where the partner's period
+(:mod:`juggle.tracking.rhythm`) is shorter than ``carry_time + follow_through +
+next_approach``, :func:`beat_cycle` shrinks the carry and the follow-through in proportion so
+that the three fit it. Times [s].
 """
 
 from __future__ import annotations
@@ -68,3 +76,28 @@ def choose_carry(t_catch: float, t_next: float | None, carry_time: float,
         return carry_time
     stepped = math.floor(room / CARRY_STEP + 1e-9) * CARRY_STEP
     return round(max(carry_min, min(carry_time, stepped)), 6)
+
+
+FOLLOW_THROUGH_ROOM = 0.02  # [s] the shortest follow-through beyond the clean-release window
+
+
+def beat_cycle(period: float | None, carry_time: float, follow_through: float,
+               next_approach: float, carry_floor: float, cone_time: float
+               ) -> tuple[float, float]:
+    """(carry, follow-through) [s] for a partner throwing every ``period`` [s] (None: not
+    known): ``carry_time`` and ``follow_through`` where ``period`` leaves them and
+    ``next_approach`` room, else both scaled by ``(period - next_approach) / (carry_time +
+    follow_through)``, the carry to no less than ``carry_floor`` and the follow-through to no
+    less than ``cone_time`` + :data:`FOLLOW_THROUGH_ROOM`, each rounded to 10 ms (so that a
+    period that drifts by a millisecond does not change the plan)."""
+    if period is None or not math.isfinite(period):
+        return carry_time, follow_through
+    room = period - next_approach
+    total = carry_time + follow_through
+    if room >= total:
+        return carry_time, follow_through
+    k = max(room, 0.0) / total
+    carry = max(min(carry_floor, carry_time), math.floor(carry_time * k * 100 + 1e-9) / 100)
+    follow = max(min(follow_through, cone_time + FOLLOW_THROUGH_ROOM),
+                 math.floor(follow_through * k * 100 + 1e-9) / 100)
+    return round(carry, 6), round(follow, 6)

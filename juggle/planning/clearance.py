@@ -42,13 +42,16 @@ FUNNEL_REACH = 0.1  # [m]
 class BallPath:
     """A ball in free flight: at time ``t0`` at ``p0`` (3,) with velocity ``v0`` (3,), until
     ``t_end`` (it is caught, lands or leaves the scene then); ``std``: the standard deviation
-    of the predicted position [m] (what :func:`required_clearance` adds for it)."""
+    of the predicted position [m] (what :func:`required_clearance` adds for it);
+    ``predicted``: a throw not made yet (the partner's next, from its rhythm), not a ball the
+    tracker sees."""
 
     t0: float
     p0: np.ndarray
     v0: np.ndarray
     t_end: float
     std: float = 0.0
+    predicted: bool = False
 
     def position(self, t: float) -> np.ndarray:
         """(3,) position at time ``t`` (extrapolated outside [t0, t_end])."""

@@ -25,7 +25,7 @@ replaces the current one: the arm keeps what it has (the count is in the statist
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -39,7 +39,7 @@ from juggle.planning.avoidance import (
     thrown_path,
     variants,
 )
-from juggle.planning.carry import choose_carry
+from juggle.planning.carry import beat_cycle, choose_carry
 from juggle.planning.clearance import FUNNEL_CENTRE, FUNNEL_REACH, BallPath, moving_approaches
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem
@@ -60,7 +60,8 @@ class Prediction:
     the ball's velocity there (3,) [m/s] (the catch then faces the ball); ``next_t``: the next
     other ball's touchdown time [s] if one is in flight (adaptive carry,
     :mod:`juggle.planning.carry`); ``others``: the other balls' predicted paths
-    (:func:`juggle.planning.avoidance.traffic`, collision-aware throwing)."""
+    (:func:`juggle.planning.avoidance.traffic`, collision-aware throwing); ``beat``: the
+    partner's period between throws [s] if known (:func:`juggle.planning.carry.beat_cycle`)."""
 
     ball: int
     t: float
@@ -68,6 +69,7 @@ class Prediction:
     velocity: np.ndarray | None = None
     next_t: float | None = None
     others: tuple[BallPath, ...] = ()
+    beat: float | None = None
 
 
 @dataclass(frozen=True)
@@ -122,6 +124,9 @@ class OnlinePlanner:
         self.latency = p.latency
         self.min_lead = p.min_lead
         self.follow_through = p.follow_through
+        self.beat_on, self.beat_carry_min = p.beat_cycle, p.beat_carry_min
+        self.cone_time = p.cone_time
+        self._follow = p.follow_through  # the current plan's follow-through [s]
         self.carry_time, self.carry_min, self.next_approach = (p.carry_time, p.carry_min,
                                                                p.next_approach)
         self.max_lead = p.max_lead
@@ -135,7 +140,7 @@ class OnlinePlanner:
         self.current: Plan | None = None
         self.ball: int | None = None  # the ball the current plan catches
         self._last_solve = -np.inf
-        self._previous: tuple[Plan | None, int | None] | None = None
+        self._previous: tuple[Plan | None, int | None, float] | None = None
         self.schedule: PlanSchedule[JointTrajectory] = PlanSchedule()  # as the controller's
         self.stats = OnlineStats()
 
@@ -198,7 +203,7 @@ class OnlinePlanner:
         too late): the plan before it is current again. Once per plan; counted."""
         if self._previous is None:
             return
-        self.current, self.ball = self._previous
+        self.current, self.ball, self._follow = self._previous
         self._previous = None
         self.schedule.drop_newest()
         self.stats.withdrawn += 1
@@ -219,11 +224,21 @@ class OnlinePlanner:
         """The catch's carry time [s] (None: ``planner.carry_time``): shorter when the next
         ball is close behind (:func:`~juggle.planning.carry.choose_carry`); a replan of the
         same ball never carries longer than its current plan."""
-        carry = choose_carry(prediction.t, prediction.next_t, self.carry_time, self.carry_min,
-                             self.follow_through, self.next_approach)
+        longest, follow = self.cycle(prediction)
+        carry = min(longest, choose_carry(prediction.t, prediction.next_t, self.carry_time,
+                                          self.carry_min, follow, self.next_approach))
         if same and self.current is not None and self.current.problem.carry_time is not None:
             carry = min(carry, self.current.problem.carry_time)
         return None if carry == self.carry_time else carry
+
+    def cycle(self, prediction: Prediction) -> tuple[float, float]:
+        """The longest carry and the follow-through [s] for ``prediction``'s catch: fitted to
+        the partner's beat where it is known and short
+        (:func:`~juggle.planning.carry.beat_cycle`), else ``planner.carry_time`` and
+        ``planner.follow_through``."""
+        return beat_cycle(prediction.beat if self.beat_on else None, self.carry_time,
+                          self.follow_through, self.next_approach, self.beat_carry_min,
+                          self.cone_time)
 
     def is_replan(self, now: float, prediction: Prediction | None) -> bool:
         """Whether :meth:`update` at ``now`` would replan the current plan for ``prediction``
@@ -246,7 +261,7 @@ class OnlinePlanner:
         if phase == RECOVERY and prediction.ball == self.ball:
             return Decision(None, phase, "the ball just thrown")
         t0 = now + self.latency
-        if phase == RECOVERY and traj is not None and t0 < traj.t_release + self.follow_through:
+        if phase == RECOVERY and traj is not None and t0 < traj.t_release + self._follow:
             return Decision(None, phase, "follow-through: the thrown ball is leaving the funnel")
         lead = prediction.t - t0
         if lead < self.min_lead:
@@ -291,8 +306,9 @@ class OnlinePlanner:
             self.stats.avoid_moved += choice.moved
             self.stats.avoid_unclear += slack < 0.0
             self.stats.funnel_close += funnel < 0.0
-        self._previous = (self.current, self.ball)
+        self._previous = (self.current, self.ball, self._follow)
         self.current, self.ball = plan, prediction.ball
+        self._follow = self.cycle(prediction)[1]
         if plan.trajectory is not None:
             self.schedule.prune(now)
             self.schedule.add(plan.trajectory)
@@ -314,25 +330,27 @@ class OnlinePlanner:
         return float(slacks([path], list(others), self.avoid)[0])
 
     def funnel_slack(self, plan: Plan, others: tuple[BallPath, ...], now: float) -> float:
-        """The clearance slack [m] of ``plan``'s funnel from ``others`` (the balls it does not
-        catch, and the partner's next throws) from ``now`` to the end of the follow-through
+        """The clearance slack [m] of ``plan``'s funnel from the balls in flight among
+        ``others`` (those it does not catch; not the partner's next throws, which are the
+        balls it catches next) from ``now`` to the end of the follow-through
         after its release: the least distance of the funnel's sphere
         (:data:`~juggle.planning.clearance.FUNNEL_REACH`) from a ball's centre, every
         :data:`FUNNEL_STEP`, less the ball's radius, its prediction's uncertainty and the
         margin (inf without a trajectory, a release or others)."""
         traj, s = plan.trajectory, self.avoid
-        if traj is None or plan.release is None or s is None or not others:
+        flying = [o for o in others if not o.predicted]
+        if traj is None or plan.release is None or s is None or not flying:
             return float("inf")
         t_from = max(now, traj.t_start)
-        t_until = min(traj.t_end, plan.grid.t_release + self.follow_through)
+        t_until = min(traj.t_end, plan.grid.t_release + self._follow)
         if t_until < t_from:
             return float("inf")
         times = np.arange(t_from, t_until + 1e-9, FUNNEL_STEP)
         q, qd, qdd, _ = traj.sample_many(times)
         m = self.planner.chain.motion(q, qd, qdd, jacobians=False)
         centre = m.x + FUNNEL_CENTRE * m.axis
-        d = moving_approaches(times, centre, list(others))
-        std = np.array([o.std for o in others])
+        d = moving_approaches(times, centre, flying)
+        std = np.array([o.std for o in flying])
         return float(np.min(d - (FUNNEL_REACH + s.radius + s.sigmas * std + s.margin)))
 
     def release_guess(self, catch: np.ndarray) -> np.ndarray:
@@ -367,5 +385,8 @@ class OnlinePlanner:
             release = self.release_guess(np.asarray(prediction.point))
         nominal = self.carry_time if carry is None else carry
         if self._variants is None or self._variants[0] != nominal:  # the same every call
-            self._variants = (nominal, variants(nominal, self.target, self.flight_time, s))
+            lo, hi = s.carry_window  # a carry the beat shortened may be shortened further
+            window = (min(lo, max(self.beat_carry_min, nominal - 0.1)), hi)
+            self._variants = (nominal, variants(nominal, self.target, self.flight_time,
+                                                replace(s, carry_window=window)))
         return choose(prediction.t, release, self._variants[1], others, s)

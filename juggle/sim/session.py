@@ -192,7 +192,7 @@ class Session:
         self.gate = MarkerGate.from_config(cfg)
         self.tracker = Tracker.from_config(cfg)
         self.online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
-        self.traffic = TrafficModel(cfg) if cfg.planner.avoid_collisions else None
+        self.traffic = TrafficModel(cfg) if TrafficModel.wanted(cfg) else None
         attach_library(self.online.planner, cfg)
         self.controller = Controller(robot, ControllerSettings.from_config(cfg))
         self.workspace = Workspace(np.array(cfg.catch.workspace))
@@ -361,7 +361,7 @@ class Session:
             "skipped_rate": st.skipped_rate, "skipped_lead": st.skipped_lead,
             "skipped_small": st.skipped_small,
             "late": self.late_plans,
-            "avoid": self.traffic is not None,
+            "avoid": self.cfg.planner.avoid_collisions,
             "avoid_moved": st.avoid_moved, "avoid_unclear": st.avoid_unclear,
             "solve_ms_p50": _num(float(np.percentile(times, 50))) if times.size else None,
             "solve_ms_p95": _num(float(np.percentile(times, 95))) if times.size else None,

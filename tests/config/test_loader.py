@@ -44,6 +44,8 @@ def test_overrides_apply_and_parse_as_yaml():
         ("robot.rest_q=[0, 0, 0, 3.5]", r"robot.rest_q\[3\] = 3.5: must lie within"),
         ("catch.workspace=[[0, 0], [0, 1], [1, 0]]", "counter-clockwise"),
         ("planner.carry_min=0.5", r"planner.carry_min = 0.5: must not exceed planner.carry_time"),
+        ("planner.beat_carry_min=0.5",
+         r"planner.beat_carry_min = 0.5: must not exceed planner.carry_time"),
     ],
 )
 def test_bad_overrides_are_named(override, message):

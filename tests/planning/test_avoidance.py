@@ -135,7 +135,7 @@ def test_traffic_is_every_other_ball_in_flight_until_it_comes_down():
     assert [p.p0[0] for p in paths] == [0.6, 1.0]
     assert paths[0].std == 0.003
     assert paths[0].t_end == pytest.approx(10.0 + descend_time(1.5, 1.0, 1.0))
-    assert all(p.t0 == 10.0 for p in paths)
+    assert all(p.t0 == 10.0 for p in paths) and not any(p.predicted for p in paths)
     assert traffic(10.0, balls, 1, None, 1.0, 0.1)[0].t_end == pytest.approx(10.1)
 
 
@@ -152,6 +152,7 @@ def test_traffic_adds_the_partners_next_throws():
     assert sorted({round(p.t0, 6) for p in paths}) == pytest.approx(
         [4.0 + k * sigma for k in TIMING_SHIFTS])
     np.testing.assert_allclose(paths[0].p0, TARGET, atol=1e-9)
+    assert all(p.predicted for p in paths)  # throws not made yet
 
 
 
@@ -163,7 +164,10 @@ def test_the_traffic_model_reaches_past_the_landing_of_the_throw():
     assert p.t_end == pytest.approx(1.0 + 0.4 + m.after)  # cut at the horizon
     assert m.rhythm is not None
     off = TrafficModel(build(Config, apply_overrides({}, ["planner.avoid_partner=false"])))
-    assert off.rhythm is None
+    assert not off.phantoms and off.rhythm is not None  # the beat cycle still reads it
+    neither = TrafficModel(build(Config, apply_overrides(
+        {}, ["planner.avoid_partner=false", "planner.beat_cycle=false"])))
+    assert neither.rhythm is None
 
 
 def test_the_choice_scores_each_throw_as_its_own_path_would():
@@ -200,3 +204,28 @@ def test_scoring_the_other_flight_times_only_when_needed_changes_no_choice():
         assert c.variant is vs[want] and c.slack == pytest.approx(each[want])
         kinds.add("none" if not clear else "band" if vs[want].flight_time != T else "nominal")
     assert kinds == {"none", "band", "nominal"}  # every branch taken
+
+
+def test_the_traffic_model_gives_the_beat_without_avoidance_and_nothing_else():
+    """planner.beat_cycle with avoidance off: the prediction gains the partner's period and
+    no other balls (the plans are the paper's but for the cycle's timing)."""
+    from juggle.planning.online import Prediction
+
+    cfg = build(Config, apply_overrides({}, ["planner.avoid_collisions=false"]))
+    assert TrafficModel.wanted(cfg)
+    m = TrafficModel(cfg)
+    v0 = np.array([-1.0, -0.5, 4.4])
+    flying = [_ball(9, Phase.FLIGHT_TO_ROBOT, [0.6, 0.1, 1.5], [0, 0, 1.0])]
+    p = None
+    for t0 in (1.0, 1.8, 2.6):  # every 0.8 s, each seen 0.1 s after its launch
+        dt = 0.1
+        ball = _ball(5, Phase.FLIGHT_TO_ROBOT, TARGET + v0 * dt + 0.5 * GRAVITY * dt * dt,
+                     v0 + GRAVITY * dt, since=t0)
+        p = m.update(t0 + dt, [ball, *flying], Prediction(1, t0 + 1.0, RELEASE))
+    assert p.beat == pytest.approx(0.8) and p.others == ()
+    neither = build(Config, apply_overrides({}, ["planner.avoid_collisions=false",
+                                                 "planner.beat_cycle=false"]))
+    assert not TrafficModel.wanted(neither)
+    on = TrafficModel(build(Config, apply_overrides({}, ["planner.beat_cycle=false"])))
+    q = on.update(1.1, flying, Prediction(1, 2.0, RELEASE))
+    assert q.beat is None and len(q.others) == 1

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from juggle.planning.carry import CARRY_STEP, choose_carry, next_touchdown
+from juggle.planning.carry import CARRY_STEP, beat_cycle, choose_carry, next_touchdown
 from juggle.tracking.selection import Workspace
 
 SQUARE = Workspace(np.array([[0.0, -1.0], [1.0, -1.0], [1.0, 1.0], [0.0, 1.0]]))
@@ -48,3 +48,17 @@ def test_choose_carry_leaves_the_next_ball_its_approach():
     assert c == pytest.approx(0.30) and c / CARRY_STEP == pytest.approx(round(c / CARRY_STEP))
     assert choose_carry(5.0, 5.5, full, lo, ft, ap) == lo  # never below carry_min
     assert choose_carry(5.0, 6.0, full, lo, ft, ap) == full  # room exactly the full carry
+
+
+def test_the_beat_cycle_shrinks_carry_and_follow_through_to_fit_the_period():
+    full, ft, ap, floor, cone = 0.4, 0.25, 0.35, 0.2, 0.1
+    assert beat_cycle(None, full, ft, ap, floor, cone) == (full, ft)  # no beat known
+    assert beat_cycle(1.22, full, ft, ap, floor, cone) == (full, ft)  # 3 balls: it fits
+    assert beat_cycle(1.0, full, ft, ap, floor, cone) == (full, ft)  # exactly
+    # the 5-ball rate, 0.732 s: (0.732 - 0.35) / 0.65 of each, down to 10 ms
+    carry, follow = beat_cycle(0.732, full, ft, ap, floor, cone)
+    assert (carry, follow) == (pytest.approx(0.23), pytest.approx(0.14))
+    assert carry + follow + ap <= 0.732
+    # never below the floors: beat_carry_min, and the clean-release window + 20 ms
+    assert beat_cycle(0.4, full, ft, ap, floor, cone) == (pytest.approx(floor),
+                                                         pytest.approx(cone + 0.02))

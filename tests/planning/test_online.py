@@ -286,6 +286,9 @@ def test_the_funnel_slack_sees_a_ball_on_the_funnels_path(planner):
     assert online.funnel_slack(plan, (hanging,), 0.0) == pytest.approx(-need, abs=0.02)
     away = BallPath(t - 0.005, at + [0.0, 0.0, 1.0], np.zeros(3), t + 0.005)
     assert online.funnel_slack(plan, (away,), 0.0) == pytest.approx(1.0 - need, abs=0.02)
+    # the partner's next throw predicted there is the ball caught next: not counted
+    phantom = BallPath(t - 0.005, at, np.zeros(3), t + 0.005, predicted=True)
+    assert online.funnel_slack(plan, (phantom,), 0.0) == float("inf")
     # after the follow-through, or before now, the funnel's path is not looked at
     assert online.funnel_slack(plan, (hanging,), 0.6) == float("inf")
     late = BallPath(plan.grid.t_release + 0.4, at, np.zeros(3), plan.grid.t_release + 0.5)
@@ -294,3 +297,23 @@ def test_the_funnel_slack_sees_a_ball_on_the_funnels_path(planner):
     fresh = OnlinePlanner(planner, CFG)
     d = fresh.update(0.0, Prediction(1, 0.7, _catch(0.7).point, others=(hanging,)))
     assert d.funnel_slack is not None and d.funnel_slack < 0 and fresh.stats.funnel_close == 1
+
+
+def test_a_fast_partner_beat_shortens_the_carry_and_the_follow_through(planner):
+    """planner.beat_cycle: with the partner throwing every 0.732 s (the 5-ball rate) the
+    catch carries 0.23 s and a new catch may replace the recovery 0.14 s after the release;
+    without a beat, or with it off, the paper's 0.4 s and our 0.25 s."""
+    online = OnlinePlanner(planner, CFG)
+    fast = Prediction(1, 0.7, _catch(0.7).point, beat=0.732)
+    assert online.cycle(fast) == (pytest.approx(0.23), pytest.approx(0.14))
+    assert online.cycle(_catch(0.7)) == (0.4, 0.25)
+    d = online.update(0.0, fast)
+    assert d.plan is not None and d.plan.problem.carry_time == pytest.approx(0.23)
+    release = d.plan.grid.t_release
+    nxt = Prediction(2, release + 0.7, _catch(0.7).point, beat=0.732)
+    held = online.update(release + 0.1 - CFG.planner.latency, nxt)
+    assert "follow-through" in held.reason
+    moved_on = online.update(release + 0.15 - CFG.planner.latency, nxt)
+    assert moved_on.plan is not None  # 0.15 s after the release: past the 0.14 s
+    off = OnlinePlanner(planner, load_config(overrides=("planner.beat_cycle=false",)))
+    assert off.cycle(fast) == (0.4, 0.25)
