@@ -155,9 +155,9 @@ def print_summary(console: Console, s: dict) -> None:
     if s["collisions_simulated"]:
         head.add_row("throws that met another ball", str(s["collisions"]))
     if av is not None:
-        head.add_row("collision avoidance: throws moved / avoided / no clear throw",
+        head.add_row("avoidance: throws moved / avoided / unclear",
                      f"{av['moved']} / {av['avoided']} / {av['unclear']}")
-        head.add_row("funnel planned closer to another ball than the clearance",
+        head.add_row("avoidance: funnel planned too close to a ball",
                      f"{av['funnel_close']} throws")
     head.add_row("simulated / wall time", f"{s['sim_time']:.1f} s / {s['wall_time']:.1f} s")
     head.add_row("speed factor against real time", f"{_f(s['speed_factor'], '.2f')} x")
