@@ -220,11 +220,13 @@ class OnlinePlanner:
         moved = float(np.linalg.norm(np.asarray(prediction.point) - cur.problem.catch))
         return moved < self.min_move and abs(prediction.t - cur.problem.t_catch) < self.min_delay
 
-    def carry_for(self, prediction: Prediction, same: bool) -> float | None:
-        """The catch's carry time [s] (None: ``planner.carry_time``): shorter when the next
-        ball is close behind (:func:`~juggle.planning.carry.choose_carry`); a replan of the
-        same ball never carries longer than its current plan."""
-        longest, follow = self.cycle(prediction)
+    def carry_for(self, prediction: Prediction, same: bool,
+                  cycle: tuple[float, float]) -> float | None:
+        """The catch's carry time [s] (None: ``planner.carry_time``): no longer than the
+        ``cycle``'s (:meth:`cycle`), shorter when the next ball is close behind
+        (:func:`~juggle.planning.carry.choose_carry`); a replan of the same ball never carries
+        longer than its current plan."""
+        longest, follow = cycle
         carry = min(longest, choose_carry(prediction.t, prediction.next_t, self.carry_time,
                                           self.carry_min, follow, self.next_approach))
         if same and self.current is not None and self.current.problem.carry_time is not None:
@@ -277,7 +279,8 @@ class OnlinePlanner:
             self.stats.skipped_small += 1
             return Decision(None, phase, "the plan stands: the prediction moved too little")
         q, qd, qdd = self.state_at(t0)
-        carry, target, flight = self.carry_for(prediction, same), None, None
+        cycle = self.cycle(prediction)
+        carry, target, flight = self.carry_for(prediction, same, cycle), None, None
         choice = self._avoid(prediction, same, carry)
         if choice is not None:
             v = choice.variant
@@ -308,7 +311,7 @@ class OnlinePlanner:
             self.stats.funnel_close += funnel < 0.0
         self._previous = (self.current, self.ball, self._follow)
         self.current, self.ball = plan, prediction.ball
-        self._follow = self.cycle(prediction)[1]
+        self._follow = cycle[1]
         if plan.trajectory is not None:
             self.schedule.prune(now)
             self.schedule.add(plan.trajectory)

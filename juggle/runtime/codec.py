@@ -106,10 +106,11 @@ def prediction_of(rec: np.void | np.ndarray, plane_z: float | None = None,
 
 def with_traffic(model: TrafficModel | None, rec: np.void | np.ndarray,
                  prediction: Prediction | None) -> Prediction | None:
-    """Collision avoidance's view of a ``balls`` record the planner reads
+    """The traffic model's view of a ``balls`` record the planner reads
     (:meth:`TrafficModel.update <juggle.planning.avoidance.TrafficModel.update>` with the
-    record's balls; ``prediction`` unchanged without a ``model``: avoidance off). The planning
-    process and the replay call this for the same records in the same order."""
+    record's balls; ``prediction`` unchanged without a ``model``: collision avoidance and the
+    beat cycle off). The planning process and the replay call this for the same records in
+    the same order."""
     if model is None:
         return prediction
     if isinstance(rec, np.ndarray) and rec.ndim == 1:

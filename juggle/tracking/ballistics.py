@@ -28,6 +28,8 @@ import numpy as np
 G = 9.81  # [m/s^2], the value MuJoCo's default gravity uses
 GRAVITY = np.array([0.0, 0.0, -G])
 GRAVITY.setflags(write=False)
+GRID_STEP = 0.01  # [s] integration step of the drag deviation beyond the samples
+HORIZON = 2.5  # [s] how far past the last sample the drag model reaches by default
 
 
 def velocity_to(p0: np.ndarray, target: np.ndarray, flight_time: np.ndarray | float
@@ -35,8 +37,6 @@ def velocity_to(p0: np.ndarray, target: np.ndarray, flight_time: np.ndarray | fl
     """The drag-free launch velocity [m/s] that takes a ball from ``p0`` to ``target`` [m] in
     ``flight_time`` [s] (arrays broadcast: (3,) or (n, 3) positions, a time or (n, 1))."""
     return (target - p0 - 0.5 * GRAVITY * flight_time**2) / flight_time
-GRID_STEP = 0.01  # [s] integration step of the drag deviation beyond the samples
-HORIZON = 2.5  # [s] how far past the last sample the drag model reaches by default
 
 
 class Touchdown(NamedTuple):
