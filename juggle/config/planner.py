@@ -57,11 +57,16 @@ class PlannerConfig:
         "cone_time).", gt=0, le=1.0,
     )
     cone_half_angle: float = setting(
-        27.0, "Half opening angle of the release cone [deg] (the funnel: 27).", gt=0, lt=90
+        24.0, "Half opening angle of the release cone [deg]. The funnel's walls stand at 27 "
+        "deg, and a ball centre on that cone touches them: a plan that uses the whole 27 deg "
+        "cone (its pyramid's edges lie on it, and the rows hold at the window's knots only) "
+        "grazes the wall. At 27 a third of the throws at 1.09 Hz touched it 60-85 ms after "
+        "the release and flew 0.24 m/s off the plan; at 24, none of 33.",
+        gt=0, lt=90,
     )
     cone_facets: int = setting(
         8, "The release cone is enforced as the pyramid of this many flat faces inscribed in "
-        "it (flat faces have no curvature at the apex; 8 faces keep 25.2 of 27 deg).",
+        "it (flat faces have no curvature at the apex; 8 faces keep 22.4 of 24 deg).",
         ge=3, le=32,
     )
     catch_alignment: float = setting(

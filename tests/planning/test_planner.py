@@ -1,17 +1,20 @@
 """The planner end to end: random instances checked densely, infeasible ones refused, and the
 same NLP solved by IPOPT (the reference solver) for the cost."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from juggle.config import load_config
+from juggle.model import wam4
 from juggle.model.kinematics import Kinematics
 from juggle.planning.condensing import JerkMap
 from juggle.planning.instances import random_instances
 from juggle.planning.planner import Planner
 from juggle.planning.problem import CatchThrowProblem, PlannerSettings
 from juggle.planning.sqp import CONVERGED, FAILED
-from juggle.planning.verify import TASK_TOLERANCE
+from juggle.planning.verify import TASK_TOLERANCE, verify
 from juggle.tracking.ballistics import GRAVITY
 
 CFG = load_config()
@@ -31,10 +34,11 @@ def solved(planner):
     return [(p, planner.plan(p)) for p in problems]
 
 
-# the paper's problem (eqs. 1-5): no release separation beyond the cone, the 60 ms release
-# window the planner issue was verified with (the instances give no incoming velocity, so the
-# catch alignment is off too)
-PAPER = load_config(None, ["planner.release_separation=0", "planner.cone_time=0.06"])
+# the paper's problem (eqs. 1-5): no release separation beyond the cone, the funnel's own
+# 27 deg cone, the 60 ms release window the planner issue was verified with (the instances
+# give no incoming velocity, so the catch alignment is off too)
+PAPER = load_config(None, ["planner.release_separation=0", "planner.cone_time=0.06",
+                           "planner.cone_half_angle=27"])
 
 
 @pytest.fixture(scope="module")
@@ -82,6 +86,18 @@ def test_random_instances_converge_and_hold_every_constraint_densely(planner, so
                                    problem.target, atol=TASK_TOLERANCE["release_target"])
 
 
+
+def test_the_thrown_ball_stays_off_the_funnel_walls(planner, solved, robot):
+    """The release cone (24 deg) sits inside the walls' 27 deg cone, where a ball centre
+    touches them: checked every 0.5 ms over the release window, each plan's ball stays at
+    least 1 deg inside it (with the release cone at 27 deg these plans went 0.4-0.9 deg
+    beyond, and in the simulation a third of the throws grazed the wall)."""
+    walls = replace(planner.settings, cos_cone=float(np.cos(wam4.FUNNEL_HALF_ANGLE)))
+    for problem, plan in solved:
+        check = verify(plan.trajectory, problem, walls, Kinematics(robot), None, step=5e-4,
+                       knots=planner.knots)
+        assert check.excess["cone"] < -np.deg2rad(1.0), np.rad2deg(check.excess["cone"])
+
 def _ipopt_gaps(planner, solved, robot):
     """(SQP cost - IPOPT cost) / IPOPT cost per instance, IPOPT from the SQP's initial guess."""
     from juggle.planning.reference import ReferenceSolver
@@ -101,8 +117,9 @@ def test_with_the_release_separation_the_sqp_mostly_finds_ipopts_minimum(planner
                                                                          robot):
     """The default problem adds the release separation (the ball rises out of the funnel) over
     a 0.1 s window: a less convex NLP with several local minima (the arm's redundant
-    configurations). Measured on these 20 instances: all within 1 % of IPOPT's cost (one 1 %
-    below); without the trust region (planner.max_step = 0) 17, the others 3.4 to 15 % above.
+    configurations). Measured on these 20 instances: all within 1 % of IPOPT's cost (with
+    the 24 deg release cone; with 27 deg one was 1 % below); without the trust region
+    (planner.max_step = 0) 18, the others 3.2 and 4.0 % above (27 deg: 17, 3.4 to 15 %).
     The margin here is for rounding on other machines."""
     gaps = _ipopt_gaps(planner, solved, robot)
     assert np.sum(gaps <= 0.01) >= 18, np.round(100 * gaps, 2)
