@@ -57,7 +57,7 @@ def run(node: Node) -> None:
     adaptive = cfg.planner.carry_min is not None
     plane_z = cfg.catch.plane_z if adaptive else None
     workspace = Workspace(np.array(cfg.catch.workspace)) if adaptive else None
-    traffic = TrafficModel(cfg) if TrafficModel.wanted(cfg) else None
+    traffic = TrafficModel.for_config(cfg)
     plan, plans, decisions = node.writer("plan"), node.writer("plans"), node.writer("decisions")
     solves, m2p = Window(500), Window(500)
     calls, plan_times = 0, deque(maxlen=50)

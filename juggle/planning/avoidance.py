@@ -279,6 +279,12 @@ class TrafficModel:
         is on."""
         return cfg.planner.avoid_collisions or cfg.planner.beat_cycle
 
+    @classmethod
+    def for_config(cls, cfg: Config) -> TrafficModel | None:
+        """The model the planner of ``cfg`` reads, or None where it reads none
+        (:meth:`wanted`): the lockstep session, the planning process and the replay."""
+        return cls(cfg) if cls.wanted(cfg) else None
+
     def observe(self, t: float, balls: list[Ball]) -> None:
         if self.rhythm is not None:
             self.rhythm.observe(t, (b[1:5] for b in balls))

@@ -264,7 +264,7 @@ def replay(run: RunLog, cfg: Config | None = None, *, overrides: Iterable[str] =
     workspace = Workspace(np.array(cfg.catch.workspace)) if adaptive else None
     online = _online_planner(cfg) if planner_ok and calls else None
     # collision avoidance's view of the same records, as the planning process had it
-    traffic = TrafficModel(cfg) if TrafficModel.wanted(cfg) else None
+    traffic = TrafficModel.for_config(cfg)
     staging = np.zeros(1, dtype=BALLS)
     predictions: dict[int, Prediction | None] = {}
     events: list[PhaseEvent] = []

@@ -192,7 +192,7 @@ class Session:
         self.gate = MarkerGate.from_config(cfg)
         self.tracker = Tracker.from_config(cfg)
         self.online = OnlinePlanner(Planner(robot, PlannerSettings.from_config(cfg)), cfg)
-        self.traffic = TrafficModel(cfg) if TrafficModel.wanted(cfg) else None
+        self.traffic = TrafficModel.for_config(cfg)
         attach_library(self.online.planner, cfg)
         self.controller = Controller(robot, ControllerSettings.from_config(cfg))
         self.workspace = Workspace(np.array(cfg.catch.workspace))
