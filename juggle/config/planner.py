@@ -193,6 +193,11 @@ class PlannerConfig:
         True, "Collision avoidance: also keep clear of the partner's next throws, predicted "
         "from its rhythm (juggle.tracking.rhythm).",
     )
+    avoid_partner_std: float = setting(
+        0.02, "Collision avoidance: standard deviation of a predicted partner throw's position "
+        "[m]. Each predicted throw follows the paths of the throws the rhythm keeps; this "
+        "covers the directions between them.", ge=0, le=0.5,
+    )
 
     def validate(self, prefix: str) -> None:
         lo, hi = self.avoid_carry_window

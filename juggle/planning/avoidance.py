@@ -43,7 +43,6 @@ if TYPE_CHECKING:  # online.py imports this module
 FLYING = (Phase.FLIGHT_TO_ROBOT, Phase.FLIGHT_TO_HUMAN)
 DIRECTIONS = 8  # target offsets on the tolerance circle
 TIMING_SHIFTS = (-2.0, -1.0, 0.0, 1.0, 2.0)  # a predicted launch at these sigmas
-SHAPES = 3  # recent throws whose paths a predicted launch takes
 
 
 @dataclass(frozen=True)
@@ -128,12 +127,21 @@ velocity (3,) [m/s], position standard deviation [m]."""
 
 
 def traffic(t: float, balls: Iterable[Ball], exclude: int | None,
-            rhythm: PartnerRhythm | None, plane_z: float, horizon: float) -> list[BallPath]:
+            rhythm: PartnerRhythm | None, plane_z: float, horizon: float,
+            predicted_std: float = 0.0) -> list[BallPath]:
     """The other balls' predicted paths from ``t`` [s] to ``t + horizon``: every ball in
     flight (``balls``, :data:`Ball`) but ``exclude`` (the one being caught), until it comes
     down through the catch plane ``plane_z`` (or the horizon);
-    with a ``rhythm``, the partner's next throws in that time (each at :data:`TIMING_SHIFTS`
-    sigmas of its predicted launch, along the last :data:`SHAPES` throws' paths)."""
+    with a ``rhythm``, the partner's next throws in that time: each at :data:`TIMING_SHIFTS`
+    sigmas of its predicted launch, along the path of every throw the rhythm keeps (its
+    ``window``), with the position standard deviation ``predicted_std`` [m] for what lies
+    between those paths.
+
+    Where the next throw goes is not known; the scripted partner aims uniformly over the
+    workspace. Three recent throws' paths (until 2026-12-25) left gaps between them that
+    the throws at the 4- and 5-ball rates hit: every collision of a 150-throw session at
+    1.09 Hz was with a throw the partner made after the plan, on a "clear" plan
+    (BENCHMARKS.md, sim)."""
     out: list[BallPath] = []
     t_until = t + horizon
     for ident, phase, _since, pos, vel, std in balls:
@@ -151,13 +159,13 @@ def traffic(t: float, balls: Iterable[Ball], exclude: int | None,
     if beat is None:
         return out
     sigma = beat[1]
-    shapes = rhythm.launches[-SHAPES:]
+    shapes = rhythm.launches
     for t_launch in rhythm.next_launches(t, t_until):
         for shift in TIMING_SHIFTS:
             t0 = t_launch + shift * sigma
             for s in shapes:
                 end = t0 + descend_time(float(s.p0[2]), float(s.v0[2]), plane_z)
-                out.append(BallPath(t0, s.p0, s.v0, end, predicted=True))
+                out.append(BallPath(t0, s.p0, s.v0, end, predicted_std, predicted=True))
     return out
 
 
@@ -166,7 +174,7 @@ def variants(carry: float, target: np.ndarray, flight_time: float,
     """The throws :func:`choose` picks from: the nominal one first, then carry times 0.05 and
     0.1 s either side (inside the carry window) times the nominal target and
     :data:`DIRECTIONS` targets on the tolerance circle around it, then all of those again
-    with the flight time ``flight_band`` shorter and longer."""
+    with the flight time half of ``flight_band`` and all of it shorter and longer."""
     lo, hi = s.carry_window
     carries = [carry] + [c for d in (-0.05, 0.05, -0.1, 0.1)
                          if lo - 1e-9 <= (c := round(carry + d, 6)) <= hi + 1e-9]
@@ -177,8 +185,9 @@ def variants(carry: float, target: np.ndarray, flight_time: float,
             a = 2.0 * math.pi * k / DIRECTIONS
             offsets.append(np.array([tol * math.cos(a), tol * math.sin(a), 0.0]))
     flights = [flight_time]
-    if s.flight_band > 0:
-        flights += [flight_time - s.flight_band, flight_time + s.flight_band]
+    if s.flight_band > 0:  # half the band too: at 0.95 Hz 96.2 % against 94.0 (3 seeds)
+        b = s.flight_band
+        flights += [flight_time - b / 2, flight_time + b / 2, flight_time - b, flight_time + b]
     out = []
     for f in flights:
         extra = 0.0 if f == flight_time else FLIGHT_COST + abs(f - flight_time) / 0.1
@@ -269,6 +278,7 @@ class TrafficModel:
         p = cfg.planner
         self.avoid, self.beat_cycle = p.avoid_collisions, p.beat_cycle
         self.phantoms = p.avoid_collisions and p.avoid_partner
+        self.partner_std = p.avoid_partner_std
         self.rhythm = PartnerRhythm() if self.phantoms or p.beat_cycle else None
         self.plane_z = cfg.catch.plane_z
         self.after = float(max(p.avoid_carry_window)) + cfg.throw.flight_time  # catch -> landing
@@ -297,7 +307,7 @@ class TrafficModel:
             return ()
         horizon = max(0.0, t_catch - t) + self.after
         return tuple(traffic(t, balls, exclude, self.rhythm if self.phantoms else None,
-                             self.plane_z, horizon))
+                             self.plane_z, horizon, self.partner_std))
 
     def update(self, t: float, balls: list[Ball],
                prediction: Prediction | None) -> Prediction | None:

@@ -127,6 +127,7 @@ class OnlinePlanner:
         self.beat_on, self.beat_carry_min = p.beat_cycle, p.beat_carry_min
         self.cone_time = p.cone_time
         self._follow = p.follow_through  # the current plan's follow-through [s]
+        self._nominal: float | None = None  # its carry before the avoidance moved it [s]
         self.carry_time, self.carry_min, self.next_approach = (p.carry_time, p.carry_min,
                                                                p.next_approach)
         self.max_lead = p.max_lead
@@ -140,7 +141,7 @@ class OnlinePlanner:
         self.current: Plan | None = None
         self.ball: int | None = None  # the ball the current plan catches
         self._last_solve = -np.inf
-        self._previous: tuple[Plan | None, int | None, float] | None = None
+        self._previous: tuple[Plan | None, int | None, float, float | None] | None = None
         self.schedule: PlanSchedule[JointTrajectory] = PlanSchedule()  # as the controller's
         self.stats = OnlineStats()
 
@@ -203,7 +204,7 @@ class OnlinePlanner:
         too late): the plan before it is current again. Once per plan; counted."""
         if self._previous is None:
             return
-        self.current, self.ball, self._follow = self._previous
+        self.current, self.ball, self._follow, self._nominal = self._previous
         self._previous = None
         self.schedule.drop_newest()
         self.stats.withdrawn += 1
@@ -225,12 +226,13 @@ class OnlinePlanner:
         """The catch's carry time [s] (None: ``planner.carry_time``): no longer than the
         ``cycle``'s (:meth:`cycle`), shorter when the next ball is close behind
         (:func:`~juggle.planning.carry.choose_carry`); a replan of the same ball never carries
-        longer than its current plan."""
+        longer than its current plan's own (the carry before collision avoidance moved it:
+        a moved carry is the avoidance's to move back)."""
         longest, follow = cycle
         carry = min(longest, choose_carry(prediction.t, prediction.next_t, self.carry_time,
                                           self.carry_min, follow, self.next_approach))
-        if same and self.current is not None and self.current.problem.carry_time is not None:
-            carry = min(carry, self.current.problem.carry_time)
+        if same and self.current is not None and self._nominal is not None:
+            carry = min(carry, self._nominal)
         return None if carry == self.carry_time else carry
 
     def cycle(self, prediction: Prediction) -> tuple[float, float]:
@@ -280,8 +282,9 @@ class OnlinePlanner:
             return Decision(None, phase, "the plan stands: the prediction moved too little")
         q, qd, qdd = self.state_at(t0)
         cycle = self.cycle(prediction)
-        carry, target, flight = self.carry_for(prediction, same, cycle), None, None
-        choice = self._avoid(prediction, same, carry)
+        nominal = self.carry_for(prediction, same, cycle)
+        carry, target, flight = nominal, None, None
+        choice = self._avoid(prediction, same, nominal)
         if choice is not None:
             v = choice.variant
             carry = None if v.carry == self.carry_time else v.carry
@@ -309,9 +312,9 @@ class OnlinePlanner:
             self.stats.avoid_moved += choice.moved
             self.stats.avoid_unclear += slack < 0.0
             self.stats.funnel_close += funnel < 0.0
-        self._previous = (self.current, self.ball, self._follow)
+        self._previous = (self.current, self.ball, self._follow, self._nominal)
         self.current, self.ball = plan, prediction.ball
-        self._follow = cycle[1]
+        self._follow, self._nominal = cycle[1], nominal
         if plan.trajectory is not None:
             self.schedule.prune(now)
             self.schedule.add(plan.trajectory)
@@ -364,6 +367,20 @@ class OnlinePlanner:
             return np.asarray(catch, dtype=float) + self._release_offset
         return self.planner.release_guess(catch)
 
+    def carry_window(self, nominal: float) -> tuple[float, float]:
+        """The carry times [s] a throw of the ``nominal`` carry may take to keep clear:
+        ``planner.avoid_carry_window``, except that a carry the beat cycle or the next ball
+        shortened (below ``planner.carry_time``) may be shortened further (to
+        ``planner.beat_carry_min``, by at most 0.1 s) but never lengthened: a longer one
+        takes the time the next catch's approach needs (at the 5-ball rate, 1.366 Hz, such
+        throws left 14 of 150 balls without a plan, against 2 with the rule;
+        BENCHMARKS.md, sim)."""
+        assert self.avoid is not None
+        lo, hi = self.avoid.carry_window
+        if nominal < self.carry_time:
+            lo, hi = min(lo, max(self.beat_carry_min, nominal - 0.1)), min(hi, nominal)
+        return lo, hi
+
     def _avoid(self, prediction: Prediction, same: bool, carry: float | None) -> Choice | None:
         """The throw for this catch (None: avoidance off or nothing in the way): a replan keeps
         its throw while that stays clear; otherwise :func:`choose` among the variants around
@@ -388,8 +405,7 @@ class OnlinePlanner:
             release = self.release_guess(np.asarray(prediction.point))
         nominal = self.carry_time if carry is None else carry
         if self._variants is None or self._variants[0] != nominal:  # the same every call
-            lo, hi = s.carry_window  # a carry the beat shortened may be shortened further
-            window = (min(lo, max(self.beat_carry_min, nominal - 0.1)), hi)
+            window = self.carry_window(nominal)
             self._variants = (nominal, variants(nominal, self.target, self.flight_time,
                                                 replace(s, carry_window=window)))
         return choose(prediction.t, release, self._variants[1], others, s)

@@ -9,6 +9,7 @@ from juggle.config.fields import build
 from juggle.config.loader import apply_overrides
 from juggle.config.schema import Config
 from juggle.planning.avoidance import (
+    FLIGHT_COST,
     TIMING_SHIFTS,
     AvoidSettings,
     TrafficModel,
@@ -71,8 +72,16 @@ def test_the_variants_start_with_the_nominal_throw_and_stay_in_the_window():
     assert {round(v.carry, 3) for v in vs} == {0.3, 0.35, 0.4, 0.45, 0.5}
     offsets = {round(float(np.linalg.norm(v.target - TARGET)), 6) for v in vs}
     assert offsets == {0.0, S.target_tolerance}
-    assert {round(v.flight_time, 6) for v in vs} == {T - 0.1, T, T + 0.1}
-    assert len(vs) == 3 * 5 * 9
+    assert {round(v.flight_time, 6) for v in vs} == {
+        round(T + d, 6) for d in (-0.1, -0.05, 0, 0.05, 0.1)}
+    assert len(vs) == 5 * 5 * 9
+    # the same carry and target at another flight time: FLIGHT_COST + the change / 0.1 s more
+    base = {(round(v.carry, 6), tuple(np.round(v.target, 6))): v.cost
+            for v in vs if v.flight_time == T}
+    for v in vs:
+        extra = 0.0 if v.flight_time == T else FLIGHT_COST + abs(v.flight_time - T) / 0.1
+        assert v.cost == pytest.approx(base[(round(v.carry, 6),
+                                             tuple(np.round(v.target, 6)))] + extra)
     # another flight time only where nothing of the nominal one clears
     assert min(v.cost for v in vs if v.flight_time != T) > max(
         v.cost for v in vs if v.flight_time == T)
@@ -146,13 +155,32 @@ def test_traffic_adds_the_partners_next_throws():
         dt = 0.1
         rhythm.observe(t0 + dt, [(Phase.FLIGHT_TO_ROBOT, t0, TARGET + v0 * dt
                                   + 0.5 * GRAVITY * dt * dt, v0 + GRAVITY * dt)])
-    paths = traffic(3.5, [], None, rhythm, 1.0, 1.0)  # the next launch at 4.0
-    assert len(paths) == len(TIMING_SHIFTS) * 3
+    paths = traffic(3.5, [], None, rhythm, 1.0, 1.0, 0.02)  # the next launch at 4.0
+    assert len(paths) == len(TIMING_SHIFTS) * len(rhythm.launches)
+    assert all(p.std == 0.02 for p in paths)
     sigma = rhythm.beat()[1]
     assert sorted({round(p.t0, 6) for p in paths}) == pytest.approx(
         [4.0 + k * sigma for k in TIMING_SHIFTS])
     np.testing.assert_allclose(paths[0].p0, TARGET, atol=1e-9)
     assert all(p.predicted for p in paths)  # throws not made yet
+
+
+def test_the_partners_next_throw_follows_every_throw_the_rhythm_keeps():
+    """Each predicted launch takes the paths of all the throws in the rhythm's window (not
+    just the last few), each with planner.avoid_partner_std."""
+    rhythm = PartnerRhythm(window=4)
+    for k, t0 in enumerate((1.0, 2.0, 3.0, 4.0, 5.0, 6.0)):
+        v0 = np.array([-1.0, -0.5 + 0.2 * k, 4.4])
+        dt = 0.1
+        rhythm.observe(t0 + dt, [(Phase.FLIGHT_TO_ROBOT, t0, TARGET + v0 * dt
+                                  + 0.5 * GRAVITY * dt * dt, v0 + GRAVITY * dt)])
+    paths = traffic(6.5, [], None, rhythm, 1.0, 1.0, 0.03)  # the next launch at 7.0
+    assert len(rhythm.launches) == 4
+    directions = sorted({round(float(p.v0[1]), 6) for p in paths})
+    assert directions == pytest.approx([-0.5 + 0.2 * k for k in (2, 3, 4, 5)], abs=1e-6)
+    assert {p.std for p in paths} == {0.03}
+    m = TrafficModel(build(Config, apply_overrides({}, ["planner.avoid_partner_std=0.05"])))
+    assert m.partner_std == 0.05
 
 
 

@@ -1,5 +1,7 @@
 """The replanning policy: when it plans, from which state, and what it keeps."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -317,3 +319,44 @@ def test_a_fast_partner_beat_shortens_the_carry_and_the_follow_through(planner):
     assert moved_on.plan is not None  # 0.15 s after the release: past the 0.14 s
     off = OnlinePlanner(planner, load_config(overrides=("planner.beat_cycle=false",)))
     assert off.cycle(fast) == (0.4, 0.25)
+
+
+def test_a_shortened_carry_is_never_lengthened_to_keep_clear(planner):
+    """The throw's carry may move within planner.avoid_carry_window, but one the beat or the
+    next ball shortened only shorter: to no less than beat_carry_min and at most 0.1 s."""
+    online = OnlinePlanner(planner, CFG)
+    assert online.carry_window(0.4) == (0.3, 0.5)
+    assert online.carry_window(0.23) == (pytest.approx(0.2), 0.23)
+    assert online.carry_window(0.34) == (pytest.approx(0.24), 0.34)
+    fast = Prediction(1, 0.7, _catch(0.7).point, beat=0.732)
+    first = online.update(0.0, fast).plan  # carries 0.23 s (the beat)
+    blocker = _blocking_ball(first, at=0.3)
+    shifted = type(blocker)(blocker.t0 + 3.0, blocker.p0, blocker.v0, blocker.t_end + 3.0)
+    d = online.update(3.0, Prediction(2, 3.7, _catch(3.7).point, others=(shifted,),
+                                      beat=0.732))
+    assert d.plan is not None and d.moved
+    assert d.plan.problem.carry_time is not None and d.plan.problem.carry_time <= 0.23 + 1e-9
+    assert online._variants is not None
+    carries = {v.carry for v in online._variants[1]}
+    assert max(carries) == pytest.approx(0.23) and min(carries) >= 0.2 - 1e-9
+
+
+def test_a_replan_moves_the_throw_around_the_catchs_own_carry(planner):
+    """A carry the avoidance moved (0.4 -> 0.3 s) is not the next replan's nominal one: the
+    replan of the same ball chooses again around 0.4 s, within planner.avoid_carry_window,
+    and does not walk the carry down (0.3, then 0.2 s, whose throws fell short)."""
+    online = OnlinePlanner(planner, CFG)
+    first = online.update(0.0, _catch(0.7)).plan
+    blocker = _blocking_ball(first, at=0.1)
+    shifted = type(blocker)(blocker.t0 + 3.0, blocker.p0, blocker.v0, blocker.t_end + 3.0)
+    d = online.update(3.0, Prediction(2, 3.7, _catch(3.7).point, others=(shifted,)))
+    assert d.plan is not None and d.moved and d.plan.problem.carry_time == pytest.approx(0.3)
+    again = Prediction(2, 3.7, _catch(3.7, 0.004).point)
+    assert online.carry_for(again, True, online.cycle(again)) is None  # 0.4 s
+    # a ball in the way of the moved throw too: the choice is again among 0.3 .. 0.5 s
+    moved = _blocking_ball(d.plan, at=0.1)
+    now = 3.0 + 1.0 / CFG.planner.rate_hz + 0.001
+    d2 = online.update(now, replace(again, others=(shifted, moved)))
+    assert d2.plan is not None
+    assert online._variants is not None and online._variants[0] == pytest.approx(0.4)
+    assert min(v.carry for v in online._variants[1]) == pytest.approx(0.3)
