@@ -185,7 +185,7 @@ def variants(carry: float, target: np.ndarray, flight_time: float,
             a = 2.0 * math.pi * k / DIRECTIONS
             offsets.append(np.array([tol * math.cos(a), tol * math.sin(a), 0.0]))
     flights = [flight_time]
-    if s.flight_band > 0:  # half the band too: at 0.95 Hz 96.2 % against 94.0 (3 seeds)
+    if s.flight_band > 0:  # half the band too (BENCHMARKS.md, sim, 2026-12-25)
         b = s.flight_band
         flights += [flight_time - b / 2, flight_time + b / 2, flight_time - b, flight_time + b]
     out = []
