@@ -19,7 +19,7 @@ import numpy as np
 from juggle.model.robot import load_robot
 from juggle.planning.avoidance import TrafficModel
 from juggle.planning.library import attach_library
-from juggle.planning.online import OnlinePlanner
+from juggle.planning.online import CARRY, OnlinePlanner
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
 from juggle.planning.warmup import warm_up
@@ -76,7 +76,9 @@ def run(node: Node) -> None:
             raise InjectedFaultError(f"injected planner fault at t = {now:.2f} s")
         prediction = with_traffic(traffic, rec, prediction_of(rec, plane_z, workspace))
         kind = NEW_CATCH
-        if online.is_replan(now, prediction) and online.current is not None:
+        if online.phase(now) == CARRY:  # a call in the carry may re-throw the ball
+            kind = StartOffsets.kind(False, rethrow=True)
+        elif online.is_replan(now, prediction) and online.current is not None:
             assert prediction is not None
             cur = online.current.problem
             kind = StartOffsets.kind(True, np.asarray(prediction.point), prediction.t,
@@ -113,7 +115,9 @@ def run(node: Node) -> None:
         if traj is not None:
             p = plan.staging
             encode_plan(p, traj)
-            p["plan_id"], p["ball"] = plan.seq + 1, d["ball"]
+            p["plan_id"] = plan.seq + 1
+            p["ball"] = online.ball if decision.rethrow and online.ball is not None \
+                else d["ball"]
             p["balls_seq"], p["t_frame"] = last, float(rec["t_frame"])
             p["solve_s"] = decision.plan.stats.total_time
             t_pub = node.clock.now()

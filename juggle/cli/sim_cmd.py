@@ -159,6 +159,8 @@ def print_summary(console: Console, s: dict) -> None:
                      f"{av['moved']} / {av['avoided']} / {av['unclear']}")
         head.add_row("avoidance: funnel planned too close to a ball",
                      f"{av['funnel_close']} throws")
+        head.add_row("avoidance: re-thrown in the carry / failed",
+                     f"{p['rethrown']} / {p['rethrow_failed']}")
     head.add_row("simulated / wall time", f"{s['sim_time']:.1f} s / {s['wall_time']:.1f} s")
     head.add_row("speed factor against real time", f"{_f(s['speed_factor'], '.2f')} x")
     console.print(head)

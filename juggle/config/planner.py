@@ -198,6 +198,14 @@ class PlannerConfig:
         "[m]. Each predicted throw follows the paths of the throws the rhythm keeps; this "
         "covers the directions between them.", ge=0, le=0.5,
     )
+    avoid_rethrow: bool = setting(
+        True, "Collision avoidance: during the carry, a throw whose ball would meet a ball "
+        "now tracked in flight (the partner's throw made after the catch was planned) is "
+        "replanned from the arm's state, with the least change of release time, target and "
+        "flight time that keeps clear (juggle.planning.online); it is taken only if it "
+        "converges and holds every task constraint densely. false: the release happens as "
+        "planned, as in the paper.",
+    )
 
     def validate(self, prefix: str) -> None:
         lo, hi = self.avoid_carry_window

@@ -37,8 +37,8 @@ from juggle.tracking.ballistics import GRAVITY, G, velocity_to
 from juggle.tracking.phases import Phase
 from juggle.tracking.rhythm import PartnerRhythm
 
-if TYPE_CHECKING:  # online.py imports this module
-    from juggle.planning.online import Prediction
+if TYPE_CHECKING:  # online_values imports this module's neighbours
+    from juggle.planning.online_values import Prediction
 
 FLYING = (Phase.FLIGHT_TO_ROBOT, Phase.FLIGHT_TO_HUMAN)
 DIRECTIONS = 8  # target offsets on the tolerance circle
@@ -312,12 +312,18 @@ class TrafficModel:
     def update(self, t: float, balls: list[Ball],
                prediction: Prediction | None) -> Prediction | None:
         """One tracker output at ``t`` as the planner reads it: the rhythm observes its
-        ``balls``, and ``prediction`` (if any) gains the other balls' paths (collision
-        avoidance on) and the partner's period (the beat cycle on). The lockstep session, the
-        planning process and the replay call this for the same outputs."""
+        ``balls``, and ``prediction`` (if any) gains the other balls' paths and its own
+        ball's (collision avoidance on) and the partner's period (the beat cycle on). The
+        lockstep session, the planning process and the replay call this for the same
+        outputs."""
         self.observe(t, balls)
         if prediction is None:
             return None
         beat = self.rhythm.beat() if self.beat_cycle and self.rhythm is not None else None
+        own = None
+        if self.avoid:  # the selected ball's path: a throw replanned in the carry avoids it
+            mine = traffic(t, (b for b in balls if b[0] == prediction.ball), None, None,
+                           self.plane_z, max(0.0, prediction.t - t) + self.after)
+            own = mine[0] if mine else None
         return replace(prediction, others=self.others(t, balls, prediction.ball, prediction.t),
-                       beat=None if beat is None else beat[0])
+                       beat=None if beat is None else beat[0], own=own)

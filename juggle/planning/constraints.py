@@ -176,6 +176,8 @@ class TaskRows:
         lo, hi = np.zeros(self.n_rows), np.zeros(self.n_rows)
         lo[rows.align] = st.cos_align if problem.incoming is not None else -np.inf
         hi[rows.align] = np.inf
+        if problem.caught:  # the ball is in the funnel already: no catch to make
+            lo[rows.catch], hi[rows.catch], lo[rows.align] = -np.inf, np.inf, -np.inf
         lo[rows.carry], hi[rows.carry] = st.a_min, np.inf
         lo[rows.cone], hi[rows.cone] = 0.0, np.inf
         tq = TORQUE_MARGIN * np.tile(st.limits.tau_max, self.n_knots)

@@ -10,7 +10,9 @@ selected (or None when no ball is to be caught). It runs the paper's policy:
   gets a new plan, unless the planned catch is closer than ``min_lead``: then the arm is
   committed (the tracker labels a ball that is about to land in the funnel Held by Robot a
   moment early, and the selection moves on to the next ball);
-- **carry** (between catch and release): no replanning, the release happens as planned;
+- **carry** (between catch and release): the release happens as planned, unless collision
+  avoidance finds its ball would meet a ball now tracked in flight (``planner.avoid_rethrow``,
+  :meth:`OnlinePlanner.rethrow`): then the throw is replanned from the arm's state;
 - **recovery** (after the release): a new incoming ball cancels the recovery and gets a new
   catch plan from the current state, once the follow-through (``planner.follow_through``
   after the release: the thrown ball leaves the funnel) has run.
@@ -25,96 +27,39 @@ replaces the current one: the arm keeps what it has (the count is in the statist
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
 from juggle.config.schema import Config
 from juggle.planning.avoidance import (
     AvoidSettings,
-    Choice,
     ThrowVariant,
     choose,
-    slacks,
-    thrown_path,
     variants,
 )
 from juggle.planning.carry import beat_cycle, choose_carry
-from juggle.planning.clearance import FUNNEL_CENTRE, FUNNEL_REACH, BallPath, moving_approaches
+from juggle.planning.online_values import Decision, OnlineStats, Prediction
 from juggle.planning.planner import Plan, Planner
 from juggle.planning.problem import CatchThrowProblem
 from juggle.planning.schedule import PlanSchedule
 from juggle.planning.sqp import CONVERGED, REAL_TIME
+from juggle.planning.throw_avoidance import ThrowAvoidance
 from juggle.planning.trajectory import JointTrajectory
 
+RETHROW_LEAD = 0.1  # [s] the least time from a re-throw's start to its release
+# the share of the time to the release that a re-throw's grid gives its first phase (the
+# approach phase of a catch; here the ball rides through it, its catch rows free): with 0.02 s
+# for its 12 intervals the SQP took 20-80 iterations on random instances, with 0.4 of the time
+# 5-7 on the same ones
+RETHROW_SPLIT = 0.4
 IDLE = "idle"
 VACANT = "vacant"
 CARRY = "carry"
 RECOVERY = "recovery"
-FUNNEL_STEP = 0.01  # [s] between the samples of the funnel's path (funnel_slack)
 
 
-@dataclass(frozen=True)
-class Prediction:
-    """The selected ball's predicted touchdown: ball id, time [s], point (3,) [m] and, if known,
-    the ball's velocity there (3,) [m/s] (the catch then faces the ball); ``next_t``: the next
-    other ball's touchdown time [s] if one is in flight (adaptive carry,
-    :mod:`juggle.planning.carry`); ``others``: the other balls' predicted paths
-    (:func:`juggle.planning.avoidance.traffic`, collision-aware throwing); ``beat``: the
-    partner's period between throws [s] if known (:func:`juggle.planning.carry.beat_cycle`)."""
-
-    ball: int
-    t: float
-    point: np.ndarray
-    velocity: np.ndarray | None = None
-    next_t: float | None = None
-    others: tuple[BallPath, ...] = ()
-    beat: float | None = None
-
-
-@dataclass(frozen=True)
-class Decision:
-    """What one call did: ``plan`` is a new plan for the controller or None (keep the current
-    one); ``phase`` the phase it was taken in; ``reason`` says why, for logs and dashboards."""
-
-    plan: Plan | None
-    phase: str
-    reason: str
-    attempted: Plan | None = None
-    slack: float | None = None  # the plan's clearance slack [m] (collision avoidance on)
-    moved: bool = False  # the throw was moved off the nominal one to keep clear
-    funnel_slack: float | None = None  # the funnel's clearance slack from the other balls [m]
-
-    @property
-    def code(self) -> str:
-        """``planned`` (a new plan), ``failed`` (a solve without a plan), ``skipped`` (not
-        solved: the rate limit, a catch too late to plan, or a replan the prediction did not
-        call for) or ``none`` (nothing to do)."""
-        if self.attempted is not None:
-            return "planned" if self.plan is not None else "failed"
-        if "limit" in self.reason or "too late" in self.reason or "plan stands" in self.reason:
-            return "skipped"
-        return "none"
-
-
-@dataclass
-class OnlineStats:
-    """Counters over a session."""
-
-    cold: int = 0
-    warm: int = 0
-    failed: int = 0
-    skipped_rate: int = 0
-    skipped_lead: int = 0
-    skipped_small: int = 0  # replans not made: the prediction moved too little
-    withdrawn: int = 0
-    avoid_moved: int = 0  # plans whose throw was moved to keep clear of the other balls
-    avoid_unclear: int = 0  # plans with no throw that kept clear (the best one was made)
-    funnel_close: int = 0  # plans whose funnel path comes closer to another ball than needed
-    solve_times: list[float] = field(default_factory=list)
-
-
-class OnlinePlanner:
+class OnlinePlanner(ThrowAvoidance):
     """The replanning policy around a :class:`Planner`; holds the plan the controller runs."""
 
     def __init__(self, planner: Planner, cfg: Config) -> None:
@@ -136,6 +81,9 @@ class OnlinePlanner:
         self.target = np.array(cfg.throw.target, dtype=float)
         self.flight_time = cfg.throw.flight_time
         self.avoid = AvoidSettings.from_config(cfg) if p.avoid_collisions else None
+        self.rethrow_on = p.avoid_collisions and p.avoid_rethrow
+        self._t_caught = np.nan  # the current plan's catch time [s] (re-throws keep it)
+        self._rethrow_failed: list[ThrowVariant] = []  # re-throws of this catch that failed
         self._release_offset: np.ndarray | None = None  # release - catch of the last plan
         self._variants: tuple[float, list[ThrowVariant]] | None = None  # by nominal carry
         self.current: Plan | None = None
@@ -256,7 +204,7 @@ class OnlinePlanner:
         if prediction is None:
             return Decision(None, phase, "no ball to catch")
         if phase == CARRY:
-            return Decision(None, phase, "carrying: the release happens as planned")
+            return self.rethrow(now, prediction)
         same = self.is_replan(now, prediction)
         traj = self.trajectory
         if phase == VACANT and not same and traj is not None and \
@@ -315,6 +263,8 @@ class OnlinePlanner:
         self._previous = (self.current, self.ball, self._follow, self._nominal)
         self.current, self.ball = plan, prediction.ball
         self._follow, self._nominal = cycle[1], nominal
+        self._t_caught = plan.grid.t_catch
+        self._rethrow_failed = []
         if plan.trajectory is not None:
             self.schedule.prune(now)
             self.schedule.add(plan.trajectory)
@@ -322,90 +272,78 @@ class OnlinePlanner:
         return Decision(plan, phase, f"{kind}: {plan.status} in {plan.stats.iterations} "
                         "iterations", plan, slack, choice is not None and choice.moved, funnel)
 
-    # -- collision-aware throwing ------------------------------------------------------------
+    def rethrow(self, now: float, prediction: Prediction) -> Decision:
+        """In the carry: keep the planned release, unless its ball would meet a ball now
+        tracked in flight (among ``prediction``'s others and its own ball: the partner's throw
+        made after the catch was planned, whose path the plan could only guess). Then the
+        throw is chosen again (:func:`~juggle.planning.avoidance.choose`; release times at
+        least :data:`RETHROW_LEAD` away) and solved from the arm's state (a ``caught``
+        problem, warm-started from the current plan), and taken only if it converges and holds
+        every task constraint densely (the ball stays seated): otherwise the current plan
+        stands, and the next call (one solve per ``planner.rate_hz`` period, as for the other
+        plans) tries the next best throw."""
+        hold = Decision(None, CARRY, "carrying: the release happens as planned")
+        s, cur = self.avoid, self.current
+        if (s is None or not self.rethrow_on or cur is None or cur.release is None
+                or cur.trajectory is None or not np.isfinite(self._t_caught)):
+            return hold
+        tracked = [o for o in prediction.others if not o.predicted]
+        if prediction.own is not None:
+            tracked.append(prediction.own)
+        if not tracked or self.plan_slack(cur, tuple(tracked)) >= 0.0:
+            return hold
+        t0 = now + self.latency
+        if cur.trajectory.t_release - t0 < RETHROW_LEAD:
+            return Decision(None, CARRY, "carrying: too close to the release to re-throw")
+        if now - self._last_solve < self.min_period:
+            self.stats.skipped_rate += 1
+            return Decision(None, CARRY, "replanning rate limit")
+        self._last_solve = now
+        nominal = self.carry_time if self._nominal is None else self._nominal
+        window = self.carry_window(nominal)
+        t_c, release = self._t_caught, cur.release[0]
+        options = [v for v in variants(nominal, self.target, self.flight_time,
+                                       replace(s, carry_window=window))
+                   if t_c + v.carry >= t0 + RETHROW_LEAD and not any(
+                       _same_throw(v, f) for f in self._rethrow_failed)]
+        others = tracked + [o for o in prediction.others if o.predicted]
+        choice = choose(t_c, release, options, others, s) if options else None
+        if choice is not None and not choice.clear:  # clear of what is known, at least
+            choice = choose(t_c, release, options, tracked, s)
+        if choice is None or not choice.clear:
+            self.stats.rethrow_unclear += 1
+            return Decision(None, CARRY, "carrying: no throw keeps clear of the tracked balls")
+        v = choice.variant
+        t_release = t_c + v.carry
+        t_split = t0 + RETHROW_SPLIT * (t_release - t0)
+        q, qd, qdd = self.state_at(t0)
+        problem = CatchThrowProblem(
+            t0, q, qd, qdd, t_split, cur.problem.catch,
+            target=None if not np.any(v.target != self.target) else v.target,
+            carry_time=t_release - t_split,
+            flight_time=None if v.flight_time == self.flight_time else v.flight_time,
+            caught=True)
+        plan = self.planner.plan(problem, warm=cur)
+        self.stats.solve_times.append(plan.stats.total_time)
+        check = plan.verification
+        if not (plan.ok and plan.status == CONVERGED and check is not None and check.task_ok):
+            self.stats.rethrow_failed += 1
+            self._rethrow_failed.append(v)  # the next call tries another throw
+            why = plan.stats.message or plan.status
+            return Decision(None, CARRY, f"re-throw failed: {why}", plan)
+        assert plan.trajectory is not None
+        self.stats.rethrown += 1
+        slack = self.plan_slack(plan, tuple(others))
+        self._previous = (self.current, self.ball, self._follow, self._nominal)
+        self.current = plan
+        self.schedule.prune(now)
+        self.schedule.add(plan.trajectory)
+        return Decision(plan, CARRY, f"re-thrown to keep clear: {plan.status} in "
+                        f"{plan.stats.iterations} iterations", plan, slack, True, None,
+                        rethrow=True)
 
-    def plan_slack(self, plan: Plan, others: tuple[BallPath, ...]) -> float:
-        """The clearance slack [m] of ``plan``'s thrown ball from ``others``, from its planned
-        release (inf without a release or others)."""
-        if plan.release is None or self.avoid is None or not others:
-            return float("inf")
-        p = plan.problem
-        target = self.target if p.target is None else p.target
-        flight = self.flight_time if p.flight_time is None else p.flight_time
-        path = thrown_path(plan.release[0], plan.grid.t_release, target, flight)
-        return float(slacks([path], list(others), self.avoid)[0])
 
-    def funnel_slack(self, plan: Plan, others: tuple[BallPath, ...], now: float) -> float:
-        """The clearance slack [m] of ``plan``'s funnel from the balls in flight among
-        ``others`` (those it does not catch; not the partner's next throws, which are the
-        balls it catches next) from ``now`` to the end of the follow-through
-        after its release: the least distance of the funnel's sphere
-        (:data:`~juggle.planning.clearance.FUNNEL_REACH`) from a ball's centre, every
-        :data:`FUNNEL_STEP`, less the ball's radius, its prediction's uncertainty and the
-        margin (inf without a trajectory, a release or others)."""
-        traj, s = plan.trajectory, self.avoid
-        flying = [o for o in others if not o.predicted]
-        if traj is None or plan.release is None or s is None or not flying:
-            return float("inf")
-        t_from = max(now, traj.t_start)
-        t_until = min(traj.t_end, plan.grid.t_release + self._follow)
-        if t_until < t_from:
-            return float("inf")
-        times = np.arange(t_from, t_until + 1e-9, FUNNEL_STEP)
-        q, qd, qdd, _ = traj.sample_many(times)
-        m = self.planner.chain.motion(q, qd, qdd, jacobians=False)
-        centre = m.x + FUNNEL_CENTRE * m.axis
-        d = moving_approaches(times, centre, flying)
-        std = np.array([o.std for o in flying])
-        return float(np.min(d - (FUNNEL_REACH + s.radius + s.sigmas * std + s.margin)))
-
-    def release_guess(self, catch: np.ndarray) -> np.ndarray:
-        """Where a new catch at ``catch`` (3,) [m] is expected to release its ball (3,) [m]:
-        from the plan library (:meth:`Planner.release_guess`), or without one the last plan's
-        release moved with the catch."""
-        if self.planner.library is None and self._release_offset is not None:
-            return np.asarray(catch, dtype=float) + self._release_offset
-        return self.planner.release_guess(catch)
-
-    def carry_window(self, nominal: float) -> tuple[float, float]:
-        """The carry times [s] a throw of the ``nominal`` carry may take to keep clear:
-        ``planner.avoid_carry_window``, except that a carry the beat cycle or the next ball
-        shortened (below ``planner.carry_time``) may be shortened further (to
-        ``planner.beat_carry_min``, by at most 0.1 s) but never lengthened: a longer one
-        takes the time the next catch's approach needs (at the 5-ball rate, 1.366 Hz, such
-        throws left 14 of 150 balls without a plan, against 2 with the rule;
-        BENCHMARKS.md, sim)."""
-        assert self.avoid is not None
-        lo, hi = self.avoid.carry_window
-        if nominal < self.carry_time:
-            lo, hi = min(lo, max(self.beat_carry_min, nominal - 0.1)), min(hi, nominal)
-        return lo, hi
-
-    def _avoid(self, prediction: Prediction, same: bool, carry: float | None) -> Choice | None:
-        """The throw for this catch (None: avoidance off or nothing in the way): a replan keeps
-        its throw while that stays clear; otherwise :func:`choose` among the variants around
-        the nominal throw."""
-        s = self.avoid
-        if s is None or not prediction.others:
-            return None
-        others = list(prediction.others)
-        cur = self.current
-        if same and cur is not None and cur.release is not None:
-            keep = self.plan_slack(cur, prediction.others)
-            if keep >= 0.0:
-                p = cur.problem
-                c = self.carry_time if p.carry_time is None else p.carry_time
-                t = self.target if p.target is None else p.target
-                f = self.flight_time if p.flight_time is None else p.flight_time
-                moved = c != self.carry_time or f != self.flight_time or bool(
-                    np.any(t != self.target))
-                return Choice(ThrowVariant(c, t, f, 1.0 if moved else 0.0), keep, keep)
-            release = cur.release[0]
-        else:
-            release = self.release_guess(np.asarray(prediction.point))
-        nominal = self.carry_time if carry is None else carry
-        if self._variants is None or self._variants[0] != nominal:  # the same every call
-            window = self.carry_window(nominal)
-            self._variants = (nominal, variants(nominal, self.target, self.flight_time,
-                                                replace(s, carry_window=window)))
-        return choose(prediction.t, release, self._variants[1], others, s)
+def _same_throw(a: ThrowVariant, b: ThrowVariant) -> bool:
+    """Whether two variants are the same throw (carry, target and flight time)."""
+    return (a.carry == b.carry and a.flight_time == b.flight_time
+            and bool(np.all(a.target == b.target)))

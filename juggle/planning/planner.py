@@ -84,6 +84,10 @@ class Plan:
 
 
 WARM, LIBRARY, COLD, COLD_AFTER_LIBRARY = "warm", "library", "cold", "cold after library"
+# SQP iteration cap of a throw replanned in the carry: from the current plan, a release 0.05-0.1 s
+# later and a target 0.1 m away took 4-7 iterations on most random instances; those that took
+# more mostly failed anyway, and the release is at most a few hundred ms away
+RETHROW_ITERATIONS = 12
 REACH_TOLERANCE = 0.01  # [m]: a catch point the upright funnel cannot get closer to is refused
 
 
@@ -139,11 +143,16 @@ class Planner:
             return self._failed(problem, None, str(exc), start)
         sm = SplineMap(grid, self.settings.jerk_weight)
         st = self.settings
+        if problem.caught and (warm is None or warm.trajectory is None):
+            return self._failed(problem, grid, "a throw replanned in the carry starts from "
+                                "the plan that caught the ball: none given", start)
         if warm is not None and warm.trajectory is not None:
             c0 = self.continue_points(problem, sm, warm.trajectory)
             lam0 = warm.multipliers if warm.multipliers.size else None
-            rti = st.rti_tolerance if st.rti_tolerance > 0 else None
-            return self._solve(problem, grid, sm, c0, st.max_iterations_warm, lam0, True,
+            rti = st.rti_tolerance if st.rti_tolerance > 0 and not problem.caught else None
+            cap = min(RETHROW_ITERATIONS, st.max_iterations) if problem.caught else \
+                st.max_iterations_warm
+            return self._solve(problem, grid, sm, c0, cap, lam0, True,
                                rti, start, WARM, qp_warm=warm.qp_multipliers)
         # a catch point near a library plan's is reachable (that plan converged): no
         # inverse kinematics to check it
@@ -188,8 +197,8 @@ class Planner:
             return replace(self._failed(problem, grid, stats.message or "no finite solution",
                                         start, stats), start=origin)
         traj: JointTrajectory | None = JointTrajectory(
-            grid.knots.copy(), res.states.copy(), res.jerks.copy(), grid.t_catch,
-            grid.t_release)
+            grid.knots.copy(), res.states.copy(), res.jerks.copy(),
+            problem.t0 if problem.caught else grid.t_catch, grid.t_release)
         assert traj is not None
         check = verify(traj, problem, self.settings, self.kin, self.dyn, knots=self.knots)
         rel = self.kin.state(*np.split(res.states[self.settings.shape.k_release], 3))
@@ -284,6 +293,10 @@ class Planner:
         Only what the new prediction moved is left for the SQP."""
         kc = self.settings.shape.k_catch
         knots = sm.grid.knots
+        if problem.caught:
+            target = rethrow_states(previous, sm.grid)
+            target[0] = problem.start_state
+            return sm.from_states(target)
         if previous.jerks.shape[0] != sm.n_intervals:
             target, _ = previous.shifted_to(knots)
             target[0] = problem.start_state
@@ -330,6 +343,23 @@ class Planner:
         sm = SplineMap(grid, self.settings.jerk_weight)
         c0 = sm.from_states(self.initial_states(problem, grid))
         return sm.states(c0), sm.jerks(c0)
+
+
+def rethrow_states(previous: JointTrajectory, grid: TimeGrid) -> np.ndarray:
+    """Knot states (N + 1, 12) on ``grid`` (a throw replanned in the carry, its release
+    moved) from the ``previous`` plan: up to the new release the previous carry stretched in
+    time so that its release falls on the new one (speeds and accelerations scaled with the
+    stretch), after it the previous recovery shifted with the release."""
+    t0, t_new, t_old = float(grid.knots[0]), grid.t_release, previous.t_release
+    r = (t_old - t0) / (t_new - t0)  # old seconds per new second before the release
+    knots = grid.knots
+    before = knots <= t_new
+    times = np.where(before, t0 + (knots - t0) * r, knots - t_new + t_old)
+    states, _ = previous.shifted_to(times)
+    scale = np.where(before, r, 1.0)[:, None]
+    states[:, NJ:2 * NJ] *= scale
+    states[:, 2 * NJ:] *= scale * scale
+    return states
 
 
 def _quintic(a: tuple, b: tuple, t: np.ndarray) -> np.ndarray:

@@ -103,6 +103,10 @@ class CatchThrowProblem:
         carry_time: catch to release [s], or None: the settings' (adaptive carry,
         :mod:`juggle.planning.carry`). flight_time: release to the target [s], or None: the
         settings' (collision avoidance, :mod:`juggle.planning.avoidance`).
+        caught: the ball is already in the funnel (a throw replanned during the carry,
+        :meth:`juggle.planning.online.OnlinePlanner.rethrow`): the catch rows are free, and
+        the approach phase ``[t0, t_catch]`` is a short stretch of the carry (``t_catch`` a
+        little after ``t0``; ``catch`` and ``incoming`` are not used).
     """
 
     t0: float
@@ -115,6 +119,7 @@ class CatchThrowProblem:
     incoming: np.ndarray | None = None
     carry_time: float | None = None
     flight_time: float | None = None
+    caught: bool = False
 
     def flight_time_in(self, settings: PlannerSettings) -> float:
         """The throw's flight time [s]: this problem's, or the settings'."""

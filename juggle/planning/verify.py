@@ -5,9 +5,9 @@ The optimiser enforces its constraints at the knots; between them the joint cubi
 acceleration, jerk, torque) and of each task constraint (catch, carry, release, cone, rest)
 over the whole trajectory: the joint limits exactly (each interval's cubic position, quadratic
 speed and linear acceleration at their extrema, :func:`joint_extremes`), the torques and the
-task constraints sampled every ``step`` seconds (and at every knot) from the catch to the end
-of the release window, where they apply. A plan with a hard-limit excess is not handed to the
-controller.
+task constraints sampled every ``step`` seconds (and at every knot) from the catch (a throw
+replanned in the carry: its start) to the end of the release window, where they apply.
+A plan with a hard-limit excess is not handed to the controller.
 """
 
 from __future__ import annotations
@@ -144,6 +144,8 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     ex["acceleration"] = float(np.max(a_abs / lim.qdd_max - 1.0))
     ex["jerk"] = float(np.max(np.abs(traj.jerks) / lim.qddd_max - 1.0))
     t_to, t_td = traj.t_release, traj.t_catch
+    # a throw replanned in the carry (problem.caught) is labelled as caught at its start
+    # (Planner): its ball is checked seated from there
     # one evaluation of the funnel and the torques from the catch to the end of the release
     # window, every step and at the knots (with the exact catch and release instants first)
     t_end = t_to + settings.cone_time + 1e-9
@@ -158,9 +160,12 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     ex["torque"] = (float(np.max(np.abs(v[:, TAU]) / lim.tau_max - 1.0)) if v.shape[0]
                     else -1.0)
     # task constraints
-    ex["catch_position"] = float(np.linalg.norm(catch[X] - problem.catch))
-    ex["catch_velocity"] = float(np.linalg.norm(catch[XD]))
-    ex["catch_acceleration"] = float(np.linalg.norm(catch[XDD]))
+    if problem.caught:
+        ex["catch_position"] = ex["catch_velocity"] = ex["catch_acceleration"] = -np.inf
+    else:
+        ex["catch_position"] = float(np.linalg.norm(catch[X] - problem.catch))
+        ex["catch_velocity"] = float(np.linalg.norm(catch[XD]))
+        ex["catch_acceleration"] = float(np.linalg.norm(catch[XDD]))
     ex["release_acceleration"] = float(np.linalg.norm(rel[XDD] - GRAVITY))
     target = settings.target if problem.target is None else problem.target
     big_t = problem.flight_time_in(settings)
@@ -184,7 +189,7 @@ def verify(traj: JointTrajectory, problem: CatchThrowProblem, settings: PlannerS
     rise = (d * axis).sum(axis=1)  # how far the ball is above the funnel origin
     need_rise = 0.5 * settings.release_separation * tau[:, 0] ** 2
     ex["separation"] = float(np.max(need_rise - rise)) if rise.size else -np.inf
-    if problem.incoming is None:
+    if problem.incoming is None or problem.caught:
         ex["catch_alignment"] = -np.inf
     else:
         ex["catch_alignment"] = float(settings.cos_align - catch[EZ]

@@ -154,6 +154,7 @@ class LatencyEstimate:
 SMALL_REPLAN = (0.005, 0.005)
 
 NEW_CATCH, SMALL_REPLAN_KIND, LARGE_REPLAN_KIND = "new catch", "small replan", "large replan"
+RETHROW_KIND = "rethrow"  # a throw replanned in the carry (its own solve times: 5-12 iterations)
 
 
 class StartOffsets:
@@ -165,14 +166,19 @@ class StartOffsets:
     def __init__(self, floor: float, ceiling: float, size: int, quantile: float,
                  margin: float) -> None:
         self.estimates = {k: LatencyEstimate(floor, ceiling, size, quantile, margin)
-                          for k in (NEW_CATCH, SMALL_REPLAN_KIND, LARGE_REPLAN_KIND)}
+                          for k in (NEW_CATCH, SMALL_REPLAN_KIND, LARGE_REPLAN_KIND,
+                                    RETHROW_KIND)}
 
     @staticmethod
     def kind(replan: bool, catch: np.ndarray | None = None, t_catch: float = math.nan,
-             planned_catch: np.ndarray | None = None, planned_t: float = math.nan) -> str:
-        """The kind of a call: a new catch unless ``replan``; a replan is small when its
-        prediction (``catch`` (3,) [m], ``t_catch`` [s]) is within :data:`SMALL_REPLAN` of
-        the current plan's (``planned_catch``, ``planned_t``)."""
+             planned_catch: np.ndarray | None = None, planned_t: float = math.nan,
+             rethrow: bool = False) -> str:
+        """The kind of a call: a re-throw (``rethrow``: in the carry), else a new catch unless
+        ``replan``; a replan is small when its prediction (``catch`` (3,) [m], ``t_catch``
+        [s]) is within :data:`SMALL_REPLAN` of the current plan's (``planned_catch``,
+        ``planned_t``)."""
+        if rethrow:
+            return RETHROW_KIND
         if not replan:
             return NEW_CATCH
         if catch is None or planned_catch is None:
@@ -185,8 +191,11 @@ class StartOffsets:
 
     def value(self, kind: str) -> float:
         """The start offset [s] for a call of ``kind``. A large replan is never given less
-        than a small one, and before its first solve it gets a new catch's offset."""
+        than a small one, and before its first solve it gets a new catch's offset; a re-throw
+        before its first one gets a large replan's."""
         est = self.estimates
+        if kind == RETHROW_KIND and not est[RETHROW_KIND].samples:
+            kind = LARGE_REPLAN_KIND
         if kind == LARGE_REPLAN_KIND:
             large = est[LARGE_REPLAN_KIND]
             prior = large.value if large.samples else est[NEW_CATCH].value

@@ -326,7 +326,7 @@ class Session:
                     self.late_plans += 1
                     effect = ready
             self.plans.add(_Effect(effect, traj))
-            ball = self._true_ball(out, out.selected)
+            ball = self._true_ball(out, self.online.ball if decision.rethrow else out.selected)
             active = self.world.active
             if ball is not None and ball in active:
                 active[ball].planned = True
@@ -363,6 +363,8 @@ class Session:
             "late": self.late_plans,
             "avoid": self.cfg.planner.avoid_collisions,
             "avoid_moved": st.avoid_moved, "avoid_unclear": st.avoid_unclear,
+            "rethrown": st.rethrown, "rethrow_failed": st.rethrow_failed,
+            "rethrow_unclear": st.rethrow_unclear,
             "solve_ms_p50": _num(float(np.percentile(times, 50))) if times.size else None,
             "solve_ms_p95": _num(float(np.percentile(times, 95))) if times.size else None,
         }

@@ -257,3 +257,24 @@ def test_the_traffic_model_gives_the_beat_without_avoidance_and_nothing_else():
     on = TrafficModel(build(Config, apply_overrides({}, ["planner.beat_cycle=false"])))
     q = on.update(1.1, flying, Prediction(1, 2.0, RELEASE))
     assert q.beat is None and len(q.others) == 1
+
+
+def test_the_prediction_carries_its_own_balls_path_apart_from_the_others():
+    """The selected ball is not among the others (it is the one the plan catches) but comes
+    as ``own`` (a throw replanned in the carry must keep clear of it); none without
+    avoidance or when it is not in flight."""
+    from juggle.planning.online import Prediction
+
+    m = TrafficModel(CFG)
+    mine = _ball(3, Phase.FLIGHT_TO_ROBOT, [0.9, 0.3, 1.8], [-1.0, -0.5, 0.5])
+    other = _ball(9, Phase.FLIGHT_TO_HUMAN, [0.6, 0.1, 1.5], [0.5, 0.3, 3.0])
+    p = m.update(1.0, [mine, other], Prediction(3, 1.6, RELEASE))
+    assert len([o for o in p.others if not o.predicted]) == 1
+    assert p.own is not None and not p.own.predicted
+    np.testing.assert_allclose(p.own.p0, [0.9, 0.3, 1.8])
+    np.testing.assert_allclose(p.own.v0, [-1.0, -0.5, 0.5])
+    assert p.own.t0 == 1.0 and p.own.t_end > 1.0
+    held = _ball(3, Phase.HELD_BY_HUMAN, [1.3, 0.7, 1.0], [0.0, 0.0, 0.0])
+    assert m.update(1.1, [held, other], Prediction(3, 1.6, RELEASE)).own is None
+    off = TrafficModel(build(Config, apply_overrides({}, ["planner.avoid_collisions=false"])))
+    assert off.update(1.0, [mine, other], Prediction(3, 1.6, RELEASE)).own is None

@@ -67,7 +67,7 @@ def test_a_prediction_that_barely_moved_keeps_the_plan_when_asked(planner):
     assert default.update(later, _catch(0.7005, 0.001)).plan is not None
 
 
-def test_no_replanning_during_the_carry(planner):
+def test_no_replanning_during_the_carry_with_nothing_in_the_way(planner):
     online = OnlinePlanner(planner, CFG)
     plan = online.update(0.0, _catch(0.7)).plan
     t = 0.5 * (plan.trajectory.t_catch + plan.trajectory.t_release)
@@ -360,3 +360,89 @@ def test_a_replan_moves_the_throw_around_the_catchs_own_carry(planner):
     assert d2.plan is not None
     assert online._variants is not None and online._variants[0] == pytest.approx(0.4)
     assert min(v.carry for v in online._variants[1]) == pytest.approx(0.3)
+
+
+def _in_carry(online):
+    """A first plan (the nominal throw) and a time 0.1 s into its carry."""
+    plan = online.update(0.0, _catch(0.7)).plan
+    assert plan is not None and plan.ok
+    return plan, plan.trajectory.t_catch + 0.1
+
+
+def test_a_ball_tracked_in_the_way_during_the_carry_gets_the_throw_replanned(planner):
+    """The partner's throw made after the catch was planned (tracked: the next ball to catch,
+    the prediction's own path) hangs on the planned throw's path: the throw is replanned from
+    the arm's state in the carry, clear of it, with the ball seated until the new release."""
+    from juggle.planning.sqp import CONVERGED
+
+    online = OnlinePlanner(planner, CFG)
+    first, t = _in_carry(online)
+    blocker = _blocking_ball(first, at=0.3)
+    assert online.plan_slack(first, (blocker,)) < 0.0
+    d = online.update(t, Prediction(2, t + 0.8, _catch(t + 0.8).point, own=blocker))
+    assert d.rethrow and d.phase == CARRY and d.plan is not None, d.reason
+    plan = d.plan
+    assert plan.status == CONVERGED and plan.verification.task_ok
+    assert plan.problem.caught and online.current is plan and online.ball == 1
+    t0 = t + CFG.planner.latency
+    np.testing.assert_allclose(plan.trajectory.states[0],
+                               np.concatenate(first.trajectory.sample(t0)), atol=1e-12)
+    assert plan.trajectory.t_catch == t0  # the ball rides from the start (payload, phase)
+    assert online.phase(t0 + 1e-3) == CARRY
+    assert d.slack is not None and online.plan_slack(plan, (blocker,)) >= 0.0
+    # the release window of the catch's carry: from the catch, within the avoidance's window
+    carry = plan.trajectory.t_release - first.trajectory.t_catch
+    lo, hi = CFG.planner.avoid_carry_window
+    assert lo - 1e-9 <= carry <= hi + 1e-9
+    assert online.stats.rethrown == 1
+    # once clear, the next calls in the carry keep it
+    later = t + 1.0 / CFG.planner.rate_hz + 0.001
+    again = online.update(later, Prediction(2, t + 0.8, _catch(t + 0.8).point, own=blocker))
+    assert again.plan is None and online.current is plan
+
+
+def test_no_rethrow_when_switched_off_or_only_a_guess_is_in_the_way(planner):
+    off = OnlinePlanner(planner, load_config(overrides=("planner.avoid_rethrow=false",)))
+    first, t = _in_carry(off)
+    blocker = _blocking_ball(first, at=0.3)
+    d = off.update(t, Prediction(2, t + 0.8, _catch(t + 0.8).point, own=blocker))
+    assert d.plan is None and d.attempted is None and off.current is first
+    # a predicted partner throw (not tracked yet) does not call for a re-throw
+    online = OnlinePlanner(planner, CFG)
+    first, t = _in_carry(online)
+    guess = replace(_blocking_ball(first, at=0.3), predicted=True)
+    d = online.update(t, Prediction(2, t + 0.8, _catch(t + 0.8).point, others=(guess,)))
+    assert d.plan is None and d.attempted is None and online.current is first
+
+
+def test_a_failed_rethrow_is_not_tried_again_for_the_same_catch(planner):
+    """A re-throw whose solve fails leaves the planned release in place, and the next call
+    tries another throw (here the first re-throw solve is made to fail)."""
+    import time
+
+    online = OnlinePlanner(planner, CFG)
+    first, t = _in_carry(online)
+    blocker = _blocking_ball(first, at=0.3)
+    tried = []
+    real = planner.plan
+
+    def failing_once(problem, warm=None, **kw):
+        tried.append(problem)
+        if len(tried) == 1:
+            return planner._failed(problem, None, "made to fail", time.perf_counter())
+        return real(problem, warm=warm, **kw)
+
+    online.planner = type("P", (), {"plan": staticmethod(failing_once),
+                                    "library": None, "chain": planner.chain})()
+    pred = Prediction(2, t + 0.8, _catch(t + 0.8).point, own=blocker)
+    d = online.update(t, pred)
+    assert d.code == "failed" and online.current is first and online.stats.rethrow_failed == 1
+    d = online.update(t + 1.0 / CFG.planner.rate_hz + 0.001, pred)
+    assert len(tried) == 2 and tried[1].caught
+    a, b = tried
+    same = (np.isclose(a.t_catch + a.carry_time, b.t_catch + b.carry_time)
+            and a.flight_time == b.flight_time and (
+                (a.target is None and b.target is None) or (
+                    a.target is not None and b.target is not None
+                    and np.allclose(a.target, b.target))))
+    assert not same

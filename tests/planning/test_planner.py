@@ -295,3 +295,46 @@ def test_a_qp_workspace_that_osqp_rejects_is_rebuilt(planner):
     res = dense.solve(-np.eye(nu), np.zeros(nu), np.zeros((m, nu)), good, np.zeros(12))
     assert not res.ok and dense._solver is None
     assert dense.solve(np.eye(nu), np.zeros(nu), np.zeros((m, nu)), good, np.zeros(12)).ok
+
+
+def test_a_throw_replanned_in_the_carry_moves_the_release_and_keeps_the_ball_seated(
+        planner, solved):
+    """A ``caught`` problem: from 0.1 s into a plan's carry, the release 0.05 s later and the
+    target 7 cm off; the catch rows are free, the ball seated from the start (dense check)."""
+    problem, plan = solved[0]
+    tr = plan.trajectory
+    t0 = tr.t_catch + 0.1
+    q, qd, qdd = tr.sample(t0)
+    t_release = tr.t_release + 0.05
+    t_split = t0 + 0.4 * (t_release - t0)
+    target = np.array(CFG.throw.target) + np.array([0.05, 0.05, 0.0])
+    caught = CatchThrowProblem(t0, q, qd, qdd, t_split, problem.catch, target=target,
+                               carry_time=t_release - t_split, caught=True)
+    lo, hi = planner.rows.bounds(caught)
+    rows = planner.rows.rows
+    assert np.all(np.isneginf(lo[rows.catch])) and np.all(np.isposinf(hi[rows.catch]))
+    alone = planner.plan(caught)  # it needs the plan that caught the ball
+    assert alone.status == FAILED and "caught the ball" in alone.stats.message
+    re = planner.plan(caught, warm=plan)
+    assert re.status == CONVERGED, re.stats.message
+    assert re.verification.task_ok and re.trajectory.t_catch == pytest.approx(t0)
+    assert re.trajectory.t_release == pytest.approx(t_release)
+    np.testing.assert_allclose(re.trajectory.states[0], caught.start_state, atol=1e-12)
+    land = re.release[0] + re.release[1] * CFG.throw.flight_time + \
+        0.5 * GRAVITY * CFG.throw.flight_time ** 2
+    np.testing.assert_allclose(land, target, atol=1e-3)
+    # the dense check holds the seat from the start: with the knots of the first phase moved
+    # so that the funnel drops away under the ball there, the carry fails; labelled as a plan
+    # that caught at the end of that phase, the same trajectory passes (the phase unchecked)
+    kin = Kinematics(planner.robot)
+    k = planner.settings.shape.k_catch
+    dropped = re.trajectory.states.copy()
+    axis = kin.state(*np.split(dropped[k // 2], 3)).axis
+    jac = kin.fk_jacobian(dropped[k // 2, :4])[2][:3]
+    dropped[1:k - 1, 8:] += (np.linalg.pinv(jac) @ (-30.0 * axis))[None, :]
+    drop = replace(re.trajectory, states=dropped)
+    assert verify(drop, caught, planner.settings, kin, planner.dyn).excess["carry"] > \
+        TASK_TOLERANCE["carry"]
+    late = replace(drop, t_catch=t_split)
+    assert verify(late, replace(caught, caught=False), planner.settings, kin,
+                  planner.dyn).excess["carry"] <= TASK_TOLERANCE["carry"]

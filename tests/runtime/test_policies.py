@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from juggle.runtime.policies import (
     LARGE_REPLAN_KIND,
     NEW_CATCH,
+    RETHROW_KIND,
     SMALL_REPLAN_KIND,
     Heartbeats,
     InvalidRun,
@@ -233,6 +234,7 @@ def test_calls_are_sorted_into_new_catches_small_and_large_replans():
     assert StartOffsets.kind(True, catch + [0.02, 0, 0], 1.0, catch, 1.0) == LARGE_REPLAN_KIND
     assert StartOffsets.kind(True, catch, 1.01, catch, 1.0) == LARGE_REPLAN_KIND  # 10 ms later
     assert StartOffsets.kind(True) == LARGE_REPLAN_KIND  # nothing to compare with
+    assert StartOffsets.kind(False, rethrow=True) == RETHROW_KIND  # a call in the carry
 
 
 def test_each_kind_has_its_own_offset():
@@ -250,3 +252,7 @@ def test_each_kind_has_its_own_offset():
     assert off.value(LARGE_REPLAN_KIND) == pytest.approx(0.018)
     off.add(LARGE_REPLAN_KIND, 0.03)
     assert off.value(LARGE_REPLAN_KIND) == pytest.approx(0.045)
+    # a re-throw before its first solve: a large replan's; then its own
+    assert off.value(RETHROW_KIND) == pytest.approx(0.045)
+    off.add(RETHROW_KIND, 0.02)
+    assert off.value(RETHROW_KIND) == pytest.approx(0.03)

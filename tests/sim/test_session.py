@@ -108,3 +108,18 @@ def test_partner_schedule_holds_with_the_robot_failing(robot):
     assert len(res.records) == 3 and np.all(np.diff(times) > 0.8)
     assert len({r.ball for r in res.records}) >= 2  # the dropped ball was replaced
     assert all(r.outcome is not None and r.outcome != SUCCESS for r in res.records)
+
+
+def test_the_printed_summary_counts_the_throws_replanned_in_the_carry(one_ball):
+    import io
+
+    from rich.console import Console
+
+    from juggle.cli.sim_cmd import print_summary
+
+    s = one_ball.summary()
+    s["planner"] = dict(s["planner"], rethrown=7, rethrow_failed=2)
+    buf = io.StringIO()
+    print_summary(Console(file=buf, width=120), s)
+    line = next(x for x in buf.getvalue().splitlines() if "re-thrown in the carry" in x)
+    assert "7 / 2" in line

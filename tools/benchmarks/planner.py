@@ -76,6 +76,11 @@ DESCRIPTION = {
                             "choice and its check, planner.avoid_collisions), p50 [ms]",
     "session_avoid_ms_p95": "... p95 [ms]",
     "session_new_catches": "new catches in the session",
+    "session_rethrow_ms_p50": "throws replanned in the carry (planner.avoid_rethrow) of the "
+                              "session, median [ms]",
+    "session_rethrow_ms_p95": "... p95 [ms]",
+    "session_rethrow_ms_max": "... max [ms]",
+    "session_rethrows": "throws replanned in the carry in the session (solves, taken or not)",
     "replan_ms_p50": "synthetic warm-started replan, median [ms]",
     "replan_ms_p95": "synthetic warm-started replan, p95 [ms]",
     "replan_ms_max": "warm-started replan, max [ms]",
@@ -118,7 +123,7 @@ def _session() -> dict[str, float]:
     from juggle.sim.session import Session, SessionSettings
 
     cfg = load_config()
-    calls: list[tuple[bool, float, int]] = []
+    calls: list[tuple[str, float, int]] = []  # kind (replan, new, rethrow), time, dense QPs
     avoid: list[float] = []  # collision avoidance's choice and check per planner call
     plan = Planner.plan
     choose, check = OnlinePlanner._avoid, OnlinePlanner.plan_slack
@@ -138,7 +143,8 @@ def _session() -> dict[str, float]:
     def timed(self, problem, warm=None, **kw):  # type: ignore[no-untyped-def]
         t = time.perf_counter()
         out = plan(self, problem, warm=warm, **kw)
-        calls.append((warm is not None, time.perf_counter() - t, out.stats.qp_dense))
+        kind = "rethrow" if problem.caught else "replan" if warm is not None else "new"
+        calls.append((kind, time.perf_counter() - t, out.stats.qp_dense))
         return out
 
     Planner.plan = timed  # type: ignore[method-assign]
@@ -151,9 +157,10 @@ def _session() -> dict[str, float]:
     finally:
         Planner.plan = plan  # type: ignore[method-assign]
         OnlinePlanner._avoid, OnlinePlanner.plan_slack = choose, check  # type: ignore
-    rep = [1e3 * t for w, t, _ in calls if w]
-    new = [1e3 * t for w, t, _ in calls if not w]
-    dense = [d > 0 for w, _, d in calls if w]
+    rep = [1e3 * t for k, t, _ in calls if k == "replan"]
+    new = [1e3 * t for k, t, _ in calls if k == "new"]
+    rethrow = [1e3 * t for k, t, _ in calls if k == "rethrow"]
+    dense = [d > 0 for k, _, d in calls if k == "replan"]
     return {
         "session_replan_ms_p50": _q(rep, 50), "session_replan_ms_p95": _q(rep, 95),
         "session_replan_ms_max": max(rep, default=float("nan")),
@@ -161,6 +168,9 @@ def _session() -> dict[str, float]:
         "session_replans": float(len(rep)),
         "session_new_catch_ms_p50": _q(new, 50), "session_new_catch_ms_p95": _q(new, 95),
         "session_new_catches": float(len(new)),
+        "session_rethrow_ms_p50": _q(rethrow, 50), "session_rethrow_ms_p95": _q(rethrow, 95),
+        "session_rethrow_ms_max": max(rethrow, default=float("nan")),
+        "session_rethrows": float(len(rethrow)),
         "session_avoid_ms_p50": _q([1e3 * t for t in avoid], 50),
         "session_avoid_ms_p95": _q([1e3 * t for t in avoid], 95),
     }
