@@ -20,7 +20,7 @@ from juggle.model.kinematics import Kinematics
 from juggle.model.robot import load_robot
 from juggle.planning.schedule import PlanSchedule
 from juggle.runtime.clock import LoopClock
-from juggle.runtime.codec import decode_plan
+from juggle.runtime.codec import decode_plan, encode_control
 from juggle.runtime.node import Node
 from juggle.runtime.policies import PlannerSilence, Window
 from juggle.runtime.records import FAULT, MODES, SHUTDOWN
@@ -98,10 +98,8 @@ def run(node: Node) -> None:
             pose = kin.pose(q)
             r["funnel"], r["axis"] = pose.position, pose.axis
         robot_out.publish(now)
-        c = log.staging
-        c["t_tick"], c["period_err"], c["t_state"] = cmd.t, err, t_state
-        c["q"], c["qd"], c["tau"], c["mode"] = q, qd, cmd.tau, mode
-        c["stage"], c["plan_seq"] = controller.stage.value.encode(), plan_seq
+        encode_control(log.staging, t_tick=cmd.t, period_err=err, t_state=t_state, q=q, qd=qd,
+                       tau=cmd.tau, mode=mode, stage=controller.stage.value, plan_seq=plan_seq)
         log.publish(node.clock.now())  # t - t_tick: the tick's work
         if clock.ticks % 50 == 0:
             st = controller.stats

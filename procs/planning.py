@@ -23,10 +23,10 @@ from juggle.planning.online import CARRY, OnlinePlanner
 from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
 from juggle.planning.warmup import warm_up
-from juggle.runtime.codec import encode_plan, prediction_of, with_traffic
+from juggle.runtime.codec import encode_decision, encode_plan, prediction_of, with_traffic
 from juggle.runtime.node import Node
 from juggle.runtime.policies import NEW_CATCH, StartOffsets, Window
-from juggle.runtime.records import DECISIONS, text
+from juggle.runtime.records import DECISIONS
 from juggle.tracking.selection import Workspace
 
 IDLE_SLEEP = 0.0005  # [s] between polls of the balls slot when nothing is new
@@ -88,23 +88,12 @@ def run(node: Node) -> None:
         calls += 1
         tried = decision.attempted
         d = decisions.staging
-        d["balls_seq"], d["t_frame"] = last, float(rec["t_frame"])
-        d["t_call"], d["latency"] = now, online.latency
-        d["ball"] = -1 if prediction is None else prediction.ball
-        d["pred_t"] = float("nan") if prediction is None else prediction.t
-        d["pred_point"] = float("nan") if prediction is None else prediction.point
-        d["phase"], d["reason"] = text(decision.phase, 12), text(decision.reason, 80)
-        d["solve_s"] = float("nan") if tried is None else tried.stats.total_time
-        d["iterations"] = -1 if tried is None else tried.stats.iterations
+        encode_decision(d, decision, prediction, balls_seq=last, t_frame=float(rec["t_frame"]),
+                        t_call=now, latency=online.latency)
         if tried is not None:
             if decision.plan is not None:
                 offsets.add(kind, tried.stats.total_time)
             solves.add(tried.stats.total_time * 1e3)
-        d["decision"] = DECISIONS.index(decision.code)
-        d["slack"] = float("nan") if decision.slack is None else decision.slack
-        d["moved"] = decision.moved
-        d["funnel_slack"] = (float("nan") if decision.funnel_slack is None
-                             else decision.funnel_slack)
         d["plan_seq"] = plan.seq
         traj = None if decision.plan is None else decision.plan.trajectory
         if traj is not None and online.too_late(node.clock.now(), rt.plan_late_max,

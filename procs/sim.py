@@ -66,7 +66,7 @@ def run(node: Node) -> None:
     world.on_decided = on_decided
     q, qd = world.joint_state()
     j = joints.staging
-    j["t_state"], j["q"], j["qd"] = 0.0, q, qd  # the encoders before the start
+    j["t_state"], j["q"], j["qd"], j["tau"] = 0.0, q, qd, 0.0  # the encoders before the start
     joints.publish(0.0)
     emu = _emulator(node, world) if rt.robot == "can" else None
     cameras = None
@@ -174,6 +174,7 @@ def _loop(node: Node, world: World, commands, plans, joints, truth, decided, emu
             q, qd = world.joint_state()
             j = joints.staging
             j["t_state"], j["q"], j["qd"] = world.time, q, qd
+            j["tau"] = world.applied_torque()
             joints.publish(node.clock.now())
             pos = world.visible_positions()[:MAX_VISIBLE]
             tr = truth.staging

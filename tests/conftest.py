@@ -24,6 +24,25 @@ def mj_model(robot):
     return robot.mujoco_model()
 
 
+@pytest.fixture(scope="session")
+def live_run(tmp_path_factory):
+    """One clean 12 s 3-ball live run on the default configuration (shared by the runtime
+    and the export tests: :mod:`tests.runtime.conftest`)."""
+    from tests.runtime.conftest import run_live
+
+    log_dir = tmp_path_factory.mktemp("live")
+    return run_live(log_dir, duration=12.0)
+
+
+@pytest.fixture(scope="session")
+def sim_log(tmp_path_factory):
+    """The log directory of one short 2-ball session with its time series (shared: tests only
+    read it; :mod:`tests.sim.session_logs`)."""
+    from tests.sim.session_logs import sim_session_log
+
+    return sim_session_log(tmp_path_factory.mktemp("simlog"))
+
+
 @pytest.fixture
 def rng():
     """A seeded generator: every test draws the same numbers on every run."""

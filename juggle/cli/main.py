@@ -26,6 +26,7 @@ from juggle.viz.gl import ensure_gl_backend  # noqa: E402
 def build_parser() -> argparse.ArgumentParser:
     from juggle.cli import (
         config_cmd,
+        export_cmd,
         mocap_cmd,
         model_cmd,
         plan_cmd,
@@ -54,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     wam_cmd.register(sub)
     mocap_cmd.register(sub)
     replay_cmd.register(sub)
+    export_cmd.register(sub)
     study_cmd.register(sub)
     return parser
 

@@ -345,6 +345,12 @@ class LoggingConfig:
         "logs", "Directory of the run logs; each run writes a subdirectory named by its start "
         "time. A relative path is relative to the working directory."
     )
+    series: bool = setting(
+        True, "The lockstep session (`juggle sim`, `juggle study`) also writes the live run's "
+        "channels (frames, truth, tracks, events, decisions, plans, control, joints, throws: "
+        "`juggle export` turns them into MCAP), about 0.4 MB a second of simulated time; false: "
+        "events, throws and the summary only."
+    )
 
 
 @dataclass(frozen=True)

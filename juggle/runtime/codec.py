@@ -1,4 +1,5 @@
-"""Library values to channel records and back: tracker outputs, events, plans, throws.
+"""Library values to channel records and back: frames, tracker outputs, events, planner
+decisions, plans, control ticks, throws.
 
 Pure functions on numpy records (the ``staging`` record of a writer, or a record read back), so
 the live processes, the logger, the loader and the replay share one encoding.
@@ -12,9 +13,9 @@ import numpy as np
 
 from juggle.planning.avoidance import Ball, TrafficModel
 from juggle.planning.carry import next_touchdown
-from juggle.planning.online import Prediction
+from juggle.planning.online import Decision, Prediction
 from juggle.planning.trajectory import JointTrajectory
-from juggle.runtime.records import MAX_MARKERS, MAX_TRACKS, text, untext
+from juggle.runtime.records import DECISIONS, MAX_MARKERS, MAX_TRACKS, text, untext
 from juggle.sim.truth import ThrowRecord
 from juggle.tracking.ballistics import Touchdown
 from juggle.tracking.events import FlightSummary, PhaseEvent, TrackerOutput
@@ -170,6 +171,42 @@ def decode_event(rec: np.void) -> PhaseEvent:
     cause = untext(rec["cause"]) or None
     return PhaseEvent(float(rec["t_event"]), int(rec["track"]), phase_of(int(rec["old"])),
                       phase_of(int(rec["new"])), cause, flight)
+
+
+# -- planner decisions -----------------------------------------------------------------------
+
+def encode_decision(rec: np.ndarray, decision: Decision, prediction: Prediction | None, *,
+                    balls_seq: int, t_frame: float, t_call: float, latency: float) -> None:
+    """Fill a ``decisions`` record with one planner call (``plan_seq`` is the caller's: the
+    plan slot's sequence after the call). ``t_call``: the call's ``now`` [s]; ``latency``:
+    the start offset it planned with [s]."""
+    nan = math.nan
+    tried = decision.attempted
+    rec["balls_seq"], rec["t_frame"] = balls_seq, t_frame
+    rec["t_call"], rec["latency"] = t_call, latency
+    rec["ball"] = -1 if prediction is None else prediction.ball
+    rec["pred_t"] = nan if prediction is None else prediction.t
+    rec["pred_point"] = nan if prediction is None else prediction.point
+    rec["phase"], rec["reason"] = text(decision.phase, 12), text(decision.reason, 80)
+    rec["solve_s"] = nan if tried is None else tried.stats.total_time
+    rec["iterations"] = -1 if tried is None else tried.stats.iterations
+    rec["decision"] = DECISIONS.index(decision.code)
+    rec["slack"] = nan if decision.slack is None else decision.slack
+    rec["moved"] = decision.moved
+    rec["funnel_slack"] = nan if decision.funnel_slack is None else decision.funnel_slack
+
+
+# -- control ticks ---------------------------------------------------------------------------
+
+def encode_control(rec: np.ndarray, *, t_tick: float, period_err: float, t_state: float,
+                   q: np.ndarray, qd: np.ndarray, tau: np.ndarray, mode: int, stage: str,
+                   plan_seq: int) -> None:
+    """Fill a ``control`` record with one tick: the state it used (``t_state`` [s], q (4,)
+    [rad], qd (4,) [rad/s]), the torques it sent (4,) [N m], the mode's index in
+    :data:`~juggle.runtime.records.MODES`, the safe stop's stage and the plan in effect."""
+    rec["t_tick"], rec["period_err"], rec["t_state"] = t_tick, period_err, t_state
+    rec["q"], rec["qd"], rec["tau"], rec["mode"] = q, qd, tau, mode
+    rec["stage"], rec["plan_seq"] = stage.encode(), plan_seq
 
 
 # -- plans -----------------------------------------------------------------------------------

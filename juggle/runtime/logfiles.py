@@ -38,13 +38,15 @@ __all__ = ["LogError", "LogWriter", "RunLog", "event_dicts", "load_run", "write_
 
 
 class LogWriter:
-    """Appends records to ``<dir>/<channel>.bin`` and events to ``events.jsonl``."""
+    """Appends records to ``<dir>/<channel>.bin`` and, with ``event_lines``, the JSON lines
+    of events, throws and notes to ``events.jsonl`` (the lockstep session writes its own)."""
 
-    def __init__(self, run_dir: str | Path, channels: Iterable[str]) -> None:
+    def __init__(self, run_dir: str | Path, channels: Iterable[str],
+                 event_lines: bool = True) -> None:
         self.dir = Path(run_dir)
         flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND
         self._fds = {c: os.open(self.dir / f"{c}.bin", flags, 0o644) for c in channels}
-        self._events = os.open(self.dir / "events.jsonl", flags, 0o644)
+        self._events = os.open(self.dir / "events.jsonl", flags, 0o644) if event_lines else -1
         self.records = 0
         self.bytes = 0
 
@@ -53,6 +55,8 @@ class LogWriter:
         _write_all(self._fds[channel], data)  # unbuffered: in the page cache at once
         self.records += len(records)
         self.bytes += len(data)
+        if self._events < 0:
+            return
         lines = [json.dumps(e) for e in event_dicts(channel, records)]
         if lines:
             _write_all(self._events, ("\n".join(lines) + "\n").encode())

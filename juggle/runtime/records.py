@@ -77,7 +77,9 @@ NOTE = record_dtype([("kind", "S16"), ("process", "S16"), ("message", TEXT)])
 TRUTH = record_dtype([("t_sim", np.float64), ("n", np.int32),
                       ("pos", np.float64, (MAX_VISIBLE, 3))])
 JOINTS = record_dtype([("t_state", np.float64), ("q", np.float64, (4,)),
-                       ("qd", np.float64, (4,))])
+                       ("qd", np.float64, (4,)),
+                       ("tau", np.float64, (4,))])  # applied [N m]: the simulated motors'
+# torques after their limits (MuJoCo's actuator forces); the WAM over CAN measures none
 COMMAND = record_dtype([("t_tick", np.float64), ("tau", np.float64, (4,)), ("mode", np.int8)])
 ROBOT = record_dtype([("t_state", np.float64), ("q", np.float64, (4,)),
                       ("qd", np.float64, (4,)), ("funnel", np.float64, (3,)),

@@ -9,7 +9,9 @@
   cause), appended and flushed as they happen, so that the file is readable after a crash;
 - ``throws.jsonl``: the ground truth of every partner throw once its outcome is decided;
 - ``summary.json``: the session summary (``juggle sim --json`` prints the same), written at the
-  end.
+  end;
+- with ``logging.series``, the live run's channels (``channels.json``, ``<channel>.bin``:
+  :mod:`juggle.sim.recorder`), which :func:`juggle.runtime.logfiles.load_run` reads.
 
 :func:`load_session_log` reads a directory back (plain dicts and lists).
 """
@@ -19,7 +21,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 import yaml
@@ -30,6 +32,9 @@ from juggle.sim.truth import ThrowRecord
 from juggle.tracking.ballistics import Touchdown
 from juggle.tracking.events import FlightSummary, PhaseEvent
 from juggle.tracking.phases import Phase
+
+if TYPE_CHECKING:
+    from juggle.sim.recorder import SessionRecorder
 
 
 class LogError(JuggleError):
@@ -94,6 +99,11 @@ class SessionLog:
                 yaml.safe_dump(plain(cfg), f, sort_keys=False, default_flow_style=None)
             self._events: IO[str] = (path / "events.jsonl").open("w")
             self._throws: IO[str] = (path / "throws.jsonl").open("w")
+            self.series: SessionRecorder | None = None
+            if cfg.logging.series:
+                from juggle.sim.recorder import SessionRecorder
+
+                self.series = SessionRecorder(path, cfg)
         except OSError as exc:
             raise LogError(f"cannot write the session log under {root}: {exc}") from None
         self.path = path
@@ -120,6 +130,8 @@ class SessionLog:
         for f in (self._events, self._throws):
             if not f.closed:
                 f.close()
+        if self.series is not None:
+            self.series.close()
 
     def __enter__(self) -> SessionLog:
         return self

@@ -42,6 +42,7 @@ from juggle.planning.planner import Planner
 from juggle.planning.problem import PlannerSettings
 from juggle.planning.schedule import PlanSchedule
 from juggle.planning.trajectory import JointTrajectory
+from juggle.runtime.records import MODES
 from juggle.sim.log import SessionLog
 from juggle.sim.mocap import SimMocap
 from juggle.sim.partner import ScriptedPartner, default_frequency, protocol
@@ -183,6 +184,7 @@ class Session:
         self.rng = np.random.default_rng(settings.seed)
         self.frame_hook: Callable[[Session], Any] | None = frame_hook
         self.log = log
+        self.rec = None if log is None else log.series  # the time series (logging.series)
         rng_partner, rng_mocap = (np.random.default_rng(s) for s in
                                   self.rng.integers(0, 2**63, size=2))
         self.world = World(cfg, robot, settings.balls, settings.collisions, rng_partner,
@@ -241,6 +243,8 @@ class Session:
     def _decided(self, rec: ThrowRecord) -> None:
         if self.log is not None:
             self.log.throw(rec)
+        if self.rec is not None:
+            self.rec.throw(self.world.time, rec)
 
     # ------------------------------------------------------------------ the loop
     @property
@@ -276,30 +280,49 @@ class Session:
         w = self.world
         t = w.time
         w.before_physics(t)
+        rec = self.rec
         if self.mocap.due(t):
-            self.mocap.expose(t, w.visible_positions())
+            visible = w.visible_positions()
+            self.mocap.expose(t, visible)
+            if rec is not None:
+                rec.truth(t, visible)
         for frame in self.mocap.delivered(t):
-            self._track(t, frame.t, frame.markers)
+            seq = 0 if rec is None else rec.frame(t, frame.t, frame.markers)
+            self._track(t, frame.t, frame.markers, seq)
         self.plans.prune(t + 1e-9)
         effect = self.plans.at(t + 1e-9)
         if effect is not None:
             self.active_traj = effect.trajectory
-        if self.step_count % self.control_every == 0:
+        tick = self.step_count % self.control_every == 0
+        if tick:
             q, qd = w.joint_state()
-            w.set_torque(self.controller.step(t, q, qd, t, self.active_traj).tau)
+            cmd = self.controller.step(t, q, qd, t, self.active_traj)
+            w.set_torque(cmd.tau)
+            if rec is not None:
+                rec.control(t, q, qd, cmd.tau, MODES.index(cmd.mode.value),
+                            self.controller.stage.value, rec.seq["plans"])
         w.physics_step()
+        if tick and rec is not None:
+            rec.joints(w.time, *w.joint_state(), w.applied_torque())
         self.step_count += 1
         if self.frame_hook is not None:
             self.frame_hook(self)
 
     # ------------------------------------------------------------------ tracking, planning
-    def _track(self, now: float, t_frame: float, markers: np.ndarray) -> None:
+    def _track(self, now: float, t_frame: float, markers: np.ndarray, frame_seq: int) -> None:
         markers = self.gate.filter(t_frame, markers)
-        out = self.tracker.step(t_frame, markers, self.world.funnel_position())
+        funnel = self.world.funnel_position()
+        out = self.tracker.step(t_frame, markers, funnel)
         self.events.extend(out.events)
         if self.log is not None:
             for e in out.events:
                 self.log.event(e)
+        rec = self.rec
+        balls_seq = 0
+        if rec is not None:
+            balls_seq = rec.tracks(now, out, frame_seq, funnel)
+            for e in out.events:
+                rec.event(now, e)
         self._label_predictions(out)
         prediction = None
         if out.selected is not None and out.selected_touchdown is not None:
@@ -317,6 +340,7 @@ class Session:
                       float(np.linalg.norm(b.position_std))) for b in out.balls]
             prediction = self.traffic.update(float(out.t), balls, prediction)
         decision = self.online.update(now, prediction)
+        plan_id = 0 if rec is None else rec.seq["plans"]
         if decision.plan is not None and decision.plan.trajectory is not None:
             traj = decision.plan.trajectory
             effect = traj.t_start
@@ -325,8 +349,12 @@ class Session:
                 if ready > effect:
                     self.late_plans += 1
                     effect = ready
+            track = self.online.ball if decision.rethrow else out.selected
+            if rec is not None:
+                plan_id = rec.plan(now, traj, -1 if track is None else track, balls_seq,
+                                   float(out.t), decision.plan.stats.total_time)
             self.plans.add(_Effect(effect, traj))
-            ball = self._true_ball(out, self.online.ball if decision.rethrow else out.selected)
+            ball = self._true_ball(out, track)
             active = self.world.active
             if ball is not None and ball in active:
                 active[ball].planned = True
@@ -334,6 +362,9 @@ class Session:
                     active[ball].slack = decision.slack
                     active[ball].moved = decision.moved
                     active[ball].funnel_slack = decision.funnel_slack
+        if rec is not None:
+            rec.decision(now, decision, prediction, balls_seq=balls_seq, t_frame=float(out.t),
+                         latency=self.online.latency, plan_seq=plan_id)
 
     def _label_predictions(self, out) -> None:  # out: TrackerOutput
         for b in out.balls:

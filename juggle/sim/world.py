@@ -167,6 +167,11 @@ class World:
         """The joint torques (4,) [N m] until the next call."""
         self.data.ctrl[:4] = tau
 
+    def applied_torque(self) -> np.ndarray:
+        """The torques (4,) [N m] the motors apply: the last :meth:`set_torque` within the
+        actuators' ``ctrlrange`` (MuJoCo's actuator forces after the last step)."""
+        return self.data.actuator_force[:4].copy()
+
     def physics_step(self) -> None:
         """Drag on the free balls, one MuJoCo step, ground truth at the new time."""
         self._drag()

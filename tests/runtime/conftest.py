@@ -16,8 +16,6 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
-
 from juggle.config.loader import REPO_ROOT
 
 # Generous settings for a loaded 2-core machine: these tests assert behaviour, not timing.
@@ -126,10 +124,3 @@ def wait_for(predicate, timeout: float, what: str, poll: float = 0.1):
             return value
         time.sleep(poll)
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-
-
-@pytest.fixture(scope="session")
-def live_run(tmp_path_factory) -> LiveRun:
-    """One clean 12 s 3-ball live run on the default configuration (shared)."""
-    log_dir = tmp_path_factory.mktemp("live")
-    return run_live(log_dir, duration=12.0)
