@@ -82,6 +82,11 @@ class Workspace:
     def logged(self) -> list[str]:
         return ["--set", f"logging.dir={self.logs}"]
 
+    def newest_sim(self) -> str:
+        sims = sorted(p for p in self.logs.iterdir() if p.is_dir() and p.name[:4] == "sim-")
+        assert sims, f"no juggle sim log in {self.logs}"
+        return str(sims[-1])
+
     def newest_run(self) -> str:
         runs = sorted(p for p in self.logs.iterdir() if p.is_dir() and p.name[:2] == "20")
         assert runs, f"no run log in {self.logs}"
@@ -165,6 +170,11 @@ CASES: dict[str, Case] = {
     "juggle replay DIR --set planner.jerk_weight=0.01 --strict": Case(
         lambda ws: ["juggle", "replay", ws.newest_run(), "--set", "planner.jerk_weight=0.01",
                     "--strict"], code=1, says="differ"),
+    "juggle export LOGDIR": Case(lambda ws: ["juggle", "export", ws.newest_sim(), "--out",
+                                             ws.path("sim.mcap")], says="/arm/control"),
+    "juggle run --foxglove --foxglove-port 8765": Case(
+        lambda ws: ["juggle", "run", "--foxglove", "--foxglove-port", "0", "--headless",
+                    "--duration", "4", *ws.logged()], says="Foxglove: ws://127.0.0.1:"),
     "juggle run config/sil.yaml --headless --duration 30": Case(
         lambda ws: ["juggle", "run", "config/sil.yaml", "--headless", "--duration", "5",
                     "--set", _channel(), *ws.logged()], says="stopped: --duration 5 s elapsed"),
@@ -192,6 +202,7 @@ CASES: dict[str, Case] = {
 }
 # commands that read what an earlier one wrote (in README order they come after it)
 NEEDS = {"juggle sweep --replot DIR": "juggle sweep",
+         "juggle export LOGDIR": "juggle sim",
          "juggle report DIR": "juggle study --participants 8",
          "juggle replay logs/20261213-150102": "juggle run --headless --duration 60",
          "juggle replay DIR --set planner.jerk_weight=0.01 --strict":
@@ -222,6 +233,8 @@ def test_usage_line_runs(line, ws):
                     lambda: any((d / "channels.json").exists() for d in ws.logs.glob("20*")))
         elif line.startswith("juggle report"):
             _ensure(ws, need, lambda: (ws.study_dir / "sessions").exists())
+        elif line.startswith("juggle export"):
+            _ensure(ws, need, lambda: any(ws.logs.glob("sim-*/channels.json")))
         else:
             _ensure(ws, need, lambda: (ws.sweep_dir / "points").exists())
     argv = case.argv(ws)

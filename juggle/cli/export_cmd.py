@@ -1,7 +1,7 @@
 """``juggle export LOGDIR``: a run log (``juggle run`` or ``juggle sim``) as an MCAP file.
 
 Open the file in the Foxglove app (``File > Open local file``, then ``Import layout`` of
-``tools/foxglove/juggle-layout.json``): the arm, the balls, predictions and plans in a 3D
+``docs/foxglove/juggle-layout.json``): the arm, the balls, predictions and plans in a 3D
 panel, plots of the joints, torques, tracking errors and planner solves, and the run's events
 in a log panel (:mod:`juggle.foxglove.topics`). Exit status 0; 2 for a directory that cannot be
 exported (named in the message).

@@ -25,6 +25,11 @@ def register(sub: Any) -> None:
                    help="stop after S seconds of run time")
     p.add_argument("--headless", action="store_true",
                    help="no dashboard: a status line every runtime.status_every seconds")
+    p.add_argument("--foxglove", action="store_true",
+                   help="stream the run live to the Foxglove app (foxglove.enabled; "
+                        "WebSocket on foxglove.host, loopback by default)")
+    p.add_argument("--foxglove-port", type=int, metavar="N",
+                   help="the stream's port (foxglove.port; 0: any free one)")
     p.set_defaults(func=run)
 
 
@@ -34,6 +39,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.duration is not None and not args.duration > 0:
         raise ConfigError(f"--duration {args.duration:g}: must be > 0 [s]")
+    if args.foxglove_port is not None and not args.foxglove:
+        raise ConfigError("--foxglove-port: only with --foxglove")
+    if args.foxglove:
+        args.overrides = ["foxglove.enabled=true", *args.overrides]
+        if args.foxglove_port is not None:
+            args.overrides.append(f"foxglove.port={args.foxglove_port}")
     cfg = config_from_args(args)
     taker = SnapshotTaker()
     live = None

@@ -338,6 +338,32 @@ class SweepConfig:
 
 
 @dataclass(frozen=True)
+class FoxgloveConfig:
+    """The live stream to the Foxglove app (`juggle run --foxglove`, the SDK's WebSocket
+    server; `juggle export` writes the same topics to an MCAP file)."""
+
+    enabled: bool = setting(
+        False, "Stream the run live (`juggle run --foxglove` sets it): a `foxglove` process "
+        "reads the channels as the logger does and serves them; it is off the control path, "
+        "and its death or stall is noted without stopping the run."
+    )
+    host: str = setting(
+        "127.0.0.1", "Address the WebSocket server binds to (loopback: this machine only; "
+        "0.0.0.0: every interface, for a viewer on another machine of the lab network)."
+    )
+    port: int = setting(8765, "Port of the WebSocket server (`--foxglove-port`); 0: any free "
+                        "one (`juggle run` prints the address it got).", ge=0, le=65535)
+    control_hz: float = setting(
+        50.0, "Control ticks streamed per second (the arm's frames, joint and torque plots; "
+        "the log keeps every tick, and `juggle export` writes every tick).", gt=0, le=1000
+    )
+    backlog: int = setting(
+        1024, "Messages the server queues per viewer; a viewer slower than the stream loses "
+        "the oldest beyond these (the SDK's policy: the stream itself never waits).", ge=16
+    )
+
+
+@dataclass(frozen=True)
 class LoggingConfig:
     """Where runs write their logs."""
 
@@ -371,6 +397,7 @@ class Config:
     sim: SimConfig = section(SimConfig, "The simulation.")
     sweep: SweepConfig = section(SweepConfig, "The ablation sweep of `juggle sweep`.")
     logging: LoggingConfig = section(LoggingConfig, "Run logs.")
+    foxglove: FoxgloveConfig = section(FoxgloveConfig, "The live stream to Foxglove.")
     natnet: NatNetConfig = section(NatNetConfig, "OptiTrack NatNet.")
     runtime: RuntimeConfig = section(RuntimeConfig, "The live system (`juggle run`).")
     can: CanConfig = section(CanConfig, "The WAM over CAN (`runtime.robot: can`).")

@@ -160,7 +160,10 @@ class Converter:
     def _reference(self, plan_seq: int, t: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The controller's reference at ``t``: the plans up to ``plan_seq`` scheduled as the
         controller schedules them."""
-        while self._added < plan_seq:
+        # only up to the newest plan received: a tick may name a plan whose record comes
+        # later (the live stream reads the channels in batches)
+        upto = min(plan_seq, max(self._plans, default=0))
+        while self._added < upto:
             self._added += 1
             traj = self._plans.get(self._added)
             if traj is not None:

@@ -22,6 +22,8 @@ have fixed maximum sizes and a count (``n``); unused entries are NaN or -1.
 | ``supervisor`` | slot | supervisor | all (run / stop the arm / shut down) |
 | ``notes`` | ring | supervisor | logger (faults, stops) |
 | ``status.<proc>`` | slot | each process | supervisor (heartbeat and statistics) |
+
+The ``foxglove`` process (``juggle run --foxglove``) reads what the logger reads.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ MAX_TRACKS = 8  # confirmed tracks per tracker output
 MAX_VISIBLE = 16  # simulated balls in view
 TEXT = "S160"  # fixed-size text fields (UTF-8, truncated)
 
-PROCESSES = ("sim", "mocap", "tracking", "planning", "control", "logger")
+PROCESSES = ("sim", "mocap", "tracking", "planning", "control", "logger", "foxglove")
 
 # supervisor commands
 WAIT, RUN, STOP_ARM, SHUTDOWN, FLUSH = 0, 1, 2, 3, 4  # FLUSH: the logger's last order
@@ -66,6 +68,7 @@ STATS: dict[str, tuple[str, ...]] = {
                 "plan_latency_us_p99", "planner_silent", "can_errors",
                 "can_missed_before_run", "motor_clipped", "can_unsolicited", "can_malformed"),
     "logger": ("records", "dropped", "bytes", "files"),
+    "foxglove": ("port", "messages", "thinned", "dropped"),
 }
 N_STATS = max(len(v) for v in STATS.values())
 

@@ -64,8 +64,11 @@ from juggle.runtime.records import (
 from juggle.sim.partner import protocol
 
 POLL = 0.02  # [s] the supervisor's watch period
-START_ORDER = ("logger", "sim", "control", "mocap", "tracking", "planning")
-SHUTDOWN_ORDER = ("mocap", "tracking", "planning", "control", "sim")  # the logger last
+START_ORDER = ("logger", "sim", "control", "mocap", "tracking", "planning", "foxglove")
+SHUTDOWN_ORDER = ("foxglove", "mocap", "tracking", "planning", "control", "sim")  # logger last
+# processes off the control path: their death, fault or stall during the run is noted and the
+# run goes on without them (a fault before the start still stops the start)
+VIEWERS = ("foxglove",)
 IDLE_STAGE = 3  # index of "idle" in the control process's stage statistic
 
 
@@ -83,8 +86,10 @@ class Outcome:
 def process_names(cfg: Config) -> tuple[str, ...]:
     """The processes of a run, in their start order: all of :data:`START_ORDER` in the
     simulated world; in the lab (``runtime.world: lab``) no sim process (the real WAM and
-    Motive are the robot and the cameras)."""
-    return tuple(n for n in START_ORDER if n != "sim" or cfg.runtime.world == "sim")
+    Motive are the robot and the cameras); the foxglove process only with
+    ``foxglove.enabled`` (``juggle run --foxglove``)."""
+    return tuple(n for n in START_ORDER if (n != "sim" or cfg.runtime.world == "sim")
+                 and (n != "foxglove" or cfg.foxglove.enabled))
 
 
 def periods(cfg: Config) -> dict[str, float]:
@@ -94,7 +99,7 @@ def periods(cfg: Config) -> dict[str, float]:
              "mocap": 1.0 / cfg.mocap.rate_hz, "tracking": 1.0 / cfg.mocap.rate_hz,
              # planning beats per poll and per SQP iteration, but one iteration (an OSQP
              # solve) has taken over 1 s on this VM: its period counts as 50 ms
-             "planning": 0.05, "logger": 0.02}
+             "planning": 0.05, "logger": 0.02, "foxglove": 0.02}
     return {n: every[n] for n in process_names(cfg)}
 
 
@@ -146,6 +151,7 @@ class Supervisor:
         self.started = False
         self._signal: str | None = None
         self._killed: set[str] = set()
+        self._lost: set[str] = set()  # viewers that died or stalled during the run
         self.notes_written: list[tuple[str, str, str]] = []
         self._table: list[dict[str, Any]] = []
 
@@ -210,7 +216,7 @@ class Supervisor:
         rt = self.rt
         ctx = RunContext(
             self.cfg, self.specs, self.prefix, str(self.run_dir),
-            cpus={p: (None if getattr(rt, f"{p}_cpu") < 0 else getattr(rt, f"{p}_cpu"))
+            cpus={p: (None if getattr(rt, f"{p}_cpu", -1) < 0 else getattr(rt, f"{p}_cpu"))
                   for p in self.names},
             priorities={p: v for p, v in (("control", rt.control_priority or None),
                                           ("sim", rt.sim_priority or None))
@@ -228,6 +234,10 @@ class Supervisor:
         self._write_processes(ctx)
         fault = self._wait_ready()
         if fault is None:
+            if "foxglove" in self.names:
+                port = int(self.stat("foxglove", "port"))
+                print(f"juggle run: Foxglove: ws://{self.cfg.foxglove.host}:{port} (open "
+                      "connection in the Foxglove app)", file=self.out, flush=True)
             self.clock = RunClock(time.monotonic())
             self._command(RUN, "")
             self.started = True
@@ -299,18 +309,28 @@ class Supervisor:
             if (done := self._protocol_done()) is not None:
                 return None, done
             for name, p in self.procs.items():
+                if name in self._lost:
+                    continue
                 rec = self.status[name].read()
+                msg = None
                 if p.exitcode is not None:
-                    return (name, self._death(name, rec)), self._death(name, rec)
-                if rec is not None and int(rec["state"]) == FAULT:
+                    msg = self._death(name, rec)
+                elif rec is not None and int(rec["state"]) == FAULT:
                     msg = untext(rec["message"])
-                    return (name, msg), msg
-                stall = beats.observe(name, self.status[name].seq, now)
-                if stall is not None:
+                elif (stall := beats.observe(name, self.status[name].seq, now)) is not None:
                     self._killed.add(name)
                     msg = (f"stalled: no heartbeat for {stall.silent_for:.2f} s (limit "
                            f"{stall.limit:.2f} s)")
-                    return (name, msg), msg
+                if msg is None:
+                    continue
+                if name in VIEWERS:  # off the control path: the run goes on without it
+                    self._lost.add(name)
+                    if name in self._killed:
+                        p.kill()
+                    self._note("viewer_lost", name, f"{msg}; the run goes on without it")
+                    self._warn(f"{name}: {msg}; the run goes on without it")
+                    continue
+                return (name, msg), msg
             if self.view is not None and now >= next_view:
                 next_view = now + view_every
                 self.view(self)

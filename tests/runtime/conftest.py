@@ -47,10 +47,11 @@ def run_dir_of(text: str) -> Path:
 
 
 def start_live(log_dir: Path, *extra: str, duration: float | None = 8.0,
-               config: str = "config/sim.yaml") -> subprocess.Popen:
-    """Start `juggle run --headless` (stdout/stderr to files in ``log_dir``)."""
+               config: str = "config/sim.yaml", flags: tuple[str, ...] = ()) -> subprocess.Popen:
+    """Start `juggle run --headless` with the settings ``extra`` and the command line
+    ``flags`` (stdout/stderr to files in ``log_dir``)."""
     args = [sys.executable, "-m", "juggle.cli.main", "run", str(REPO_ROOT / config),
-            "--headless", "--set", f"logging.dir={log_dir}"]
+            "--headless", *flags, "--set", f"logging.dir={log_dir}"]
     for s in (*RELAXED, *extra):
         args += ["--set", s]
     if duration is not None:

@@ -10,6 +10,7 @@ import itertools
 import json
 import os
 import threading
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -60,9 +61,12 @@ def test_the_lab_file_is_the_real_robot():
 # -- the supervisor's processes ------------------------------------------------------------
 def test_the_lab_runs_no_sim_process():
     assert process_names(LAB) == ("logger", "control", "mocap", "tracking", "planning")
-    assert process_names(SIM) == START_ORDER and "sim" in START_ORDER
+    assert process_names(SIM) == START_ORDER[:-1] and "sim" in START_ORDER
+    assert START_ORDER[-1] == "foxglove"  # only with foxglove.enabled (juggle run --foxglove)
+    streamed = replace(SIM, foxglove=replace(SIM.foxglove, enabled=True))
+    assert process_names(streamed) == START_ORDER
     assert set(periods(LAB)) == set(process_names(LAB))
-    assert set(periods(SIM)) == set(PROCESSES)
+    assert set(periods(streamed)) == set(PROCESSES)
     assert periods(LAB)["mocap"] == pytest.approx(1 / 125)
 
 
@@ -136,7 +140,7 @@ class _LabSupervisor:
 
 def test_the_snapshot_of_a_lab_run_has_no_sim_process():
     s = SnapshotTaker().take(_LabSupervisor())
-    assert [p.name for p in s.processes] == [n for n in PROCESSES if n != "sim"]
+    assert [p.name for p in s.processes] == [n for n in PROCESSES if n not in ("sim", "foxglove")]
     assert s.truth is False and s.process("sim") is None
 
 
