@@ -171,3 +171,11 @@ def test_a_live_run_log_exports_with_its_supervisor_notes(live_run, tmp_path):
     assert np.all(np.diff(times) >= 0)
     logs = [d.message for topic, *_, d in _read(result.path, ["/log"], decode=True)]
     assert any(m.startswith("throw ") for m in logs) and any("track " in m for m in logs)
+    tracks = ch["tracks"]
+    k = int(np.flatnonzero(tracks["n"] >= 1)[-1])
+    t_ns = round(float(tracks["t"][k]) * 1e9)
+    scene = next(d for _, _, _, t, d in _read(result.path, ["/balls/tracks"], decode=True)
+                 if t == t_ns)
+    got = [[s.pose.position.x, s.pose.position.y, s.pose.position.z]
+           for s in scene.entities[0].spheres]
+    np.testing.assert_array_equal(got, tracks["pos"][k][:int(tracks["n"][k])])

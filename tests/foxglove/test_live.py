@@ -110,6 +110,29 @@ def test_a_viewer_gets_every_topic_and_the_records_thinned_to_the_control_rate(s
         stream.close()
 
 
+def test_a_viewer_that_does_not_read_loses_messages_and_never_holds_the_stream(sim_log):
+    """The SDK queues ``foxglove.backlog`` messages for a viewer and drops the oldest: a
+    viewer that stops reading gets fewer than were sent, and publishing does not wait."""
+    stream = _stream(backlog=16, control_hz=500.0)
+    viewer = Viewer(stream.port)
+    try:
+        viewer.advertised(len(TOPICS))
+        viewer.subscribe(["/arm/control"])
+        time.sleep(0.5)
+        control = load_run(sim_log).channels["control"]
+        stream.publish("control", control)  # thousands of ticks at once, nobody reading
+        sent = stream.topics.counts["/arm/control"]
+        assert sent == len(control) > 1000
+        viewer.until(lambda: False, 3.0)  # read what is left for us
+        got = viewer.received("/arm/control")
+        assert 0 < len(got) < sent
+        times = [t for t, _ in got]
+        assert times == sorted(times)  # what arrives is in order, the rest is gone
+    finally:
+        viewer.close()
+        stream.close()
+
+
 def test_a_port_in_use_is_an_error_naming_the_settings():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
