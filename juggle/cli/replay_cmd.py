@@ -1,10 +1,11 @@
 """``juggle replay LOGDIR``: a run's recorded mocap stream through tracking and planning again.
 
-Replays a ``juggle run`` log with :func:`juggle.runtime.replay.replay` (the run's own
-configuration, ``--set`` overrides on top: the way to try a planner change on yesterday's
-session), prints where the replayed outputs differ from the recorded ones and the trial
-summary, recorded next to replayed (or, with ``--json``, one JSON object on stdout). Exit
-status 0; with ``--strict`` 1 when any output differs; 2 for a directory that is not a run log.
+Replays a ``juggle run`` log (or a ``juggle sim`` log with its time series) with
+:func:`juggle.runtime.replay.replay` (the run's own configuration, ``--set`` overrides on top:
+the way to try a planner change on yesterday's session), prints where the replayed outputs
+differ from the recorded ones and the trial summary, recorded next to replayed (or, with
+``--json``, one JSON object on stdout). Exit status 0; with ``--strict`` 1 when any output
+differs; 2 for a directory that is not a run log.
 """
 
 from __future__ import annotations

@@ -68,3 +68,13 @@ def test_series_off_writes_events_and_throws_only(tmp_path):
     assert not (log / "channels.json").exists()
     assert not list(log.glob("*.bin"))
     assert load_session_log(log)["summary"] is not None
+
+
+def test_juggle_replay_of_a_session_log_reproduces_it(sim_log):
+    """The lockstep session records what the live processes would: its frames replayed
+    through the tracker and the planner give back every recorded call and plan."""
+    from juggle.runtime.replay import replay
+
+    result = replay(load_run(sim_log))
+    assert result.identical, result.as_dict()
+    assert result.planner.plans_compared == len(load_run(sim_log).channels["plans"]) > 0
