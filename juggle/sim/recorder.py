@@ -64,6 +64,7 @@ class SessionRecorder:
         self._n = dict.fromkeys(CHANNELS, 0)
         self.seq = dict.fromkeys(CHANNELS, 0)  # records committed per channel
         self._flushed_at = 0.0
+        self._cur: np.ndarray = self._buf[CHANNELS[0]][:1]
         self.closed = False
 
     # ------------------------------------------------------------------ records
@@ -131,16 +132,16 @@ class SessionRecorder:
 
     # ------------------------------------------------------------------ batches
     def _next(self, channel: str) -> np.ndarray:
-        """The (1,) record to fill next (zeroed: no field of an earlier record is left)."""
+        """The (1,) record to fill next (the encoders set every field)."""
         i = self._n[channel]
         rec = self._buf[channel][i:i + 1]
-        rec[0] = 0
+        self._cur = rec
         return rec
 
     def _commit(self, channel: str, t: float) -> int:
-        rec = self._buf[channel][self._n[channel]:self._n[channel] + 1]
-        self.seq[channel] += 1
-        rec["seq"], rec["t"] = self.seq[channel], t
+        rec = self._cur  # the record of the last _next
+        seq = self.seq[channel] = self.seq[channel] + 1
+        rec["seq"], rec["t"] = seq, t
         self._n[channel] += 1
         if self._n[channel] == len(self._buf[channel]):
             self._write(channel)
