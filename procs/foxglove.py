@@ -46,7 +46,8 @@ def run(node: Node) -> None:
                 if len(recs):
                     stream.publish(name, recs)
             node.set(port=stream.port, messages=stream.messages, thinned=stream.thinned,
-                     dropped=sum(r.dropped for r in rings.values()))
+                     dropped=sum(r.dropped for r in rings.values()),
+                     slow_viewers=stream.slow_viewers)
             node.beat()
     finally:
         stream.close()

@@ -7,11 +7,14 @@ channel, so nothing on the control path waits for it); control ticks are thinned
 ``foxglove.control_hz``. The arm's geometry and the setting are sent again every
 :data:`STATIC_EVERY` seconds, for viewers that connect later. A viewer slower than the stream
 loses its oldest queued messages beyond ``foxglove.backlog`` (the SDK's policy); the stream
-counts what it thinned and what it could not read in time (ring overruns, the process's
-``dropped``).
+counts what it thinned, what it could not read in time (ring overruns, the process's
+``dropped``) and the viewers whose queue overflowed (:attr:`LiveStream.slow_viewers`: the SDK
+reports an overflowing viewer once, in its log, not the messages it dropped).
 """
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 
@@ -21,11 +24,25 @@ from juggle.foxglove.channels import TopicChannels
 from juggle.foxglove.topics import Converter
 
 STATIC_EVERY = 2.0  # [s]
+SDK_LOGGER = "foxglove"  # the SDK's Python loggers (foxglove.websocket...)
 THINNED = ("control", "joints")  # the channels at the control rate
 
 
 class StreamError(JuggleError):
     """The live stream cannot start (the port is taken, the address is not this machine's)."""
+
+
+class _Overflows(logging.Handler):
+    """Counts the SDK's log records of a viewer's full queue ("outbox for client ... full")."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.count = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        msg = record.getMessage()
+        if "outbox" in msg and "full" in msg:
+            self.count += 1
 
 
 class LiveStream:
@@ -34,6 +51,11 @@ class LiveStream:
     def __init__(self, cfg: Config) -> None:
         import foxglove
 
+        self._overflows = _Overflows()
+        sdk_log = logging.getLogger(SDK_LOGGER)
+        sdk_log.addHandler(self._overflows)
+        if sdk_log.getEffectiveLevel() > logging.INFO:
+            sdk_log.setLevel(logging.INFO)
         fx = cfg.foxglove
         self.context = foxglove.Context()
         try:
@@ -54,6 +76,11 @@ class LiveStream:
     @property
     def port(self) -> int:
         return int(self.server.port)
+
+    @property
+    def slow_viewers(self) -> int:
+        """Times a viewer's queue overflowed (the SDK then drops its oldest messages)."""
+        return self._overflows.count
 
     @property
     def messages(self) -> int:
@@ -81,3 +108,4 @@ class LiveStream:
     def close(self) -> None:
         self.topics.close()
         self.server.stop()
+        logging.getLogger(SDK_LOGGER).removeHandler(self._overflows)

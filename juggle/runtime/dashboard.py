@@ -200,9 +200,10 @@ def render(s: Snapshot) -> Group:
         ("records dropped (logger)", _f(s.stat("logger", "dropped"), ".0f")),
     ]
     if s.process("foxglove") is not None:  # juggle run --foxglove
-        rows.append(("Foxglove messages / dropped",
+        rows.append(("Foxglove messages / dropped / slow viewers",
                      f"{_f(s.stat('foxglove', 'messages'), '.0f')} / "
-                     f"{_f(s.stat('foxglove', 'dropped'), '.0f')}"))
+                     f"{_f(s.stat('foxglove', 'dropped'), '.0f')} / "
+                     f"{_f(s.stat('foxglove', 'slow_viewers'), '.0f')}"))
     for k, v in rows:  # Text, not str: rich would take "[ms]" for markup and drop it
         perf.add_row(Text(k), v)
     procs = Table(title=Text(f"processes   watchdog: {s.watchdog}"), expand=False)

@@ -68,7 +68,7 @@ STATS: dict[str, tuple[str, ...]] = {
                 "plan_latency_us_p99", "planner_silent", "can_errors",
                 "can_missed_before_run", "motor_clipped", "can_unsolicited", "can_malformed"),
     "logger": ("records", "dropped", "bytes", "files"),
-    "foxglove": ("port", "messages", "thinned", "dropped"),
+    "foxglove": ("port", "messages", "thinned", "dropped", "slow_viewers"),
 }
 N_STATS = max(len(v) for v in STATS.values())
 

@@ -105,6 +105,7 @@ def test_a_viewer_gets_every_topic_and_the_records_thinned_to_the_control_rate(s
         np.testing.assert_array_equal([json.loads(d)["q"] for _, d in got], control["q"][::10])
         assert len(viewer.received("/balls/tracks")) == 20
         assert len(viewer.received("/scene/arm")) == 1
+        assert stream.slow_viewers == 0  # a viewer that keeps up loses nothing
     finally:
         viewer.close()
         stream.close()
@@ -128,6 +129,7 @@ def test_a_viewer_that_does_not_read_loses_messages_and_never_holds_the_stream(s
         assert 0 < len(got) < sent
         times = [t for t, _ in got]
         assert times == sorted(times)  # what arrives is in order, the rest is gone
+        assert stream.slow_viewers >= 1  # the SDK said so, and the stream counted it
     finally:
         viewer.close()
         stream.close()

@@ -38,7 +38,7 @@ def snapshot(**kw):
         view("control", stats={"period_err_us_p99": 42.4, "overruns": 3.0, "stage": 0.0,
                                "plan_latency_us_p50": 120.0}),
         view("logger", stats={"dropped": 0.0}, message="x" * 100),
-        view("foxglove", stats={"messages": 1234.0, "dropped": 0.0}),
+        view("foxglove", stats={"messages": 1234.0, "dropped": 0.0, "slow_viewers": 1.0}),
     )
     base = dict(t=12.34, duration=60.0, processes=procs,
                 balls=((1, "held_by_human"), (2, "flight_to_robot"), (3, "held_by_robot")),
@@ -120,7 +120,7 @@ def test_render_shows_the_run():
     for name in PROCESSES:
         assert name in out
     assert "1004" in out  # control's pid
-    assert "Foxglove messages / dropped" in out and "1234 / 0" in out
+    assert "Foxglove messages / dropped / slow viewers" in out and "1234 / 0 / 1" in out
     assert "x" * 60 in out and "x" * 61 not in out  # long messages are cut
     assert max(len(line) for line in out.splitlines()) <= 120
 
