@@ -150,6 +150,13 @@ CASES: dict[str, Case] = {
                     "--out", str(ws.sweep_dir), *ws.logged()]),
     "juggle sweep --replot DIR": Case(lambda ws: ["juggle", "sweep", "--replot",
                                                   str(ws.sweep_dir)]),
+    "juggle sweep --grid control.kp=[200,200,100,100],[300,300,150,150] --grid balls=1,3": Case(
+        lambda ws: ["juggle", "sweep", "--grid", "control.kp=[200,200,100,100],[300,300,150,150]",
+                    "--grid", "balls=1", "--throws", "1", "--out", ws.path("grid"),
+                    *ws.logged()], says="success_per_point.png"),
+    "juggle sweep --quick --ray": Case(
+        lambda ws: ["juggle", "sweep", "--quick", "--throws", "1", "--workers", "2", "--ray",
+                    "--out", ws.path("ray"), *ws.logged()], says="local Ray"),
     "juggle sim --participant 3 --condition 3": Case(
         lambda ws: ["juggle", "sim", "--participant", "3", "--condition", "3", "--set",
                     "study.attempts=[50,20,2]", "--set", "study.discard=0", "--json",

@@ -1,21 +1,39 @@
 """Figures of the ablation sweep: the paper's Fig. 5 (success and streaks against frequency) and
-Fig. 6 (top-down maps of the partner's target touchdown points, coloured by success)."""
+Fig. 6 (top-down maps of the partner's target touchdown points, coloured by success); of a
+grid sweep (``juggle sweep --grid``): Fig. 5 with a curve per value of the other axes when the
+grid has a frequency axis, and the success of each point as a bar."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from juggle.config import Config
-from juggle.sim.sweep import MAX_BALLS, PointResult, condition_label
+from juggle.sim.sweep import MAX_BALLS, PointResult, condition_label, format_value
 
 STYLES = {(False, True): "s--", (False, False): "s:", (True, False): "o-", (True, True): "D-"}
+MARKERS = "osD^v<>ph*"  # the curves of a grid's other axes
 
 
 def _conditions(results: list[PointResult]) -> list[tuple[bool, bool]]:
     """The (collisions, avoid) conditions in ``results``: collisions off first."""
     return sorted({r.point.condition for r in results}, key=lambda c: (c[0], c[1]))
+
+
+def _curves(results: list[PointResult]) -> list[tuple[str, str, list[PointResult]]]:
+    """(label, style, points) of each curve over frequency: a condition's of the default sweep;
+    of a grid, one per combination of the values of its other axes than ``frequency``."""
+    if not any(r.point.overrides for r in results):
+        return [(condition_label(*c), STYLES[c], [r for r in results if r.point.condition == c])
+                for c in _conditions(results)]
+    groups: dict[tuple[tuple[str, Any], ...], list[PointResult]] = {}
+    for r in results:
+        groups.setdefault(tuple((k, v) for k, v in r.point.overrides if k != "frequency"),
+                          []).append(r)
+    return [(", ".join(f"{k}={format_value(v)}" for k, v in key) or "every point",
+             f"{MARKERS[i % len(MARKERS)]}-", rs) for i, (key, rs) in enumerate(groups.items())]
 
 
 def _plt():
@@ -30,13 +48,13 @@ def _plt():
 def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Path) -> Path:
     """Robot-side success rate per throw and expected streak length against throw frequency,
     one curve per condition: collisions off, on without and on with collision-aware throwing
-    (paper Fig. 5, which has the first two)."""
+    (paper Fig. 5, which has the first two); of a grid, one per combination of its other
+    axes' values."""
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True)
-    for cond in _conditions(results):
-        style = STYLES[cond]
-        rows = sorted((r.point.frequency, r.summary) for r in results
-                      if r.point.condition == cond)
+    curves = _curves(results)
+    for label, style, points in curves:
+        rows = sorted(((r.point.frequency, r.summary) for r in points), key=lambda x: x[0])
         if not rows:
             continue
         f = np.array([x for x, _ in rows])
@@ -44,7 +62,6 @@ def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Pa
                          else 100.0 * s["robot_success_rate"] for _, s in rows])
         streak = np.array([np.nan if s["expected_streak"] is None else s["expected_streak"]
                            for _, s in rows])
-        label = condition_label(*cond)
         ax1.plot(f, rate, style, label=label)
         ax2.plot(f, streak, style, label=label)
     cycle = cfg.partner.cycle_time
@@ -55,7 +72,7 @@ def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Pa
                  fontsize=8, color="0.4")
     ax1.set_ylabel("robot-side success per throw [%]")
     ax1.set_ylim(0, 108)
-    ax1.legend(loc="lower left")
+    ax1.legend(loc="lower left", fontsize=10 if len(curves) <= 4 else 7)
     ax1.grid(alpha=0.3)
     ax2.set_ylabel("expected success streak [throws]")
     ax2.set_xlabel("partner throw frequency toward the robot [Hz]")
@@ -120,6 +137,33 @@ def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
     span = (f", {balls}-ball regime" if balls is not None else ", all points") + \
         f" ({min(pooled):.2f}-{max(pooled):.2f} Hz)"
     fig.suptitle(f"Partner target touchdown points on the catch plane{span}")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return out
+
+
+def plot_success_per_point(results: list[PointResult], out: Path) -> Path:
+    """Robot-side success rate per throw of each point of a grid, a bar each, top to bottom in
+    the grid's order, labelled with the point's values and its number of throws."""
+    plt = _plt()
+    n = len(results)
+    fig, ax = plt.subplots(figsize=(8.0, min(60.0, 1.4 + 0.3 * n)))
+    y = np.arange(n)
+    rate = np.array([np.nan if r.summary["robot_success_rate"] is None
+                     else 100.0 * r.summary["robot_success_rate"] for r in results])
+    ax.barh(y, np.nan_to_num(rate), color="tab:green", height=0.7)
+    for i, r in enumerate(results):
+        text = "-" if np.isnan(rate[i]) else f"{rate[i]:.1f} %"
+        ax.text(1.0, i, f"{text} of {r.summary['throws_to_robot']}", va="center", fontsize=7,
+                color="white" if rate[i] > 25 else "black")
+    ax.set_yticks(y, [r.point.describe() for r in results], fontsize=7 if n > 12 else 9)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("robot-side success per throw [%]")
+    ax.grid(alpha=0.3, axis="x")
+    fig.suptitle(f"Simulated success per grid point ({n} points)")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=130)

@@ -16,6 +16,7 @@ from juggle.sim.sweep import (
     save_point,
     sweep_points,
     write_csv,
+    write_timing,
 )
 from juggle.viz.sweep_plot import plot_success_maps, plot_success_over_frequency
 
@@ -64,8 +65,13 @@ def test_csv_points_and_figures(tmp_path):
     assert [r["robot_success_rate"] for r in rows] == [str(2 / 3), str(1 / 3), "1.0"]
     assert [r["avoid"] for r in rows] == ["True", "False", "True"]
     assert rows[0]["failed_missed_catch"] == "1"
+    assert "speed_factor" not in rows[0] and "wall_time" not in rows[0]  # not run to run
+    assert list(rows[0])[:4] == ["frequency", "collisions", "avoid", "balls"]
+    timing = list(csv.DictReader(write_timing(results, tmp_path).open()))
+    assert [(r["speed_factor"], r["wall_time"]) for r in timing] == [("3.0", "10.0")] * 3
     throws = list(csv.DictReader(throws_csv.open()))
     assert len(throws) == 9  # the undecided throw is left out
+    assert list(throws[0])[:4] == ["frequency", "collisions", "avoid", "index"]
     saved = json.loads(save_point(results[0], tmp_path / "points").read_text())
     assert saved["point"]["frequency"] == 0.27 and len(saved["throws"]) == 4
     assert saved["point"]["avoid"] is True
@@ -85,10 +91,12 @@ def test_a_tiny_sweep_end_to_end(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert main(["sweep", "--quick", "--throws", "1", "--workers", "1", "--out", str(out),
                  "--set", "sweep.quick_frequencies=[0.27]"]) == 0
-    for name in ("sweep.csv", "throws.csv", "results.json", "success_over_frequency.png",
-                 "success_maps.png"):
+    for name in ("sweep.csv", "throws.csv", "timing.csv", "results.json",
+                 "success_over_frequency.png", "success_maps.png"):
         assert (out / name).is_file(), name
-    assert len(list((out / "points").glob("*.json"))) == 3
+    assert sorted(p.name for p in (out / "points").glob("*.json")) == [
+        "0.270Hz-collisions-off-avoid-on.json", "0.270Hz-collisions-on-avoid-off.json",
+        "0.270Hz-collisions-on-avoid-on.json"]  # the names of before grids
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert {(r["collisions"], r["avoid"]) for r in rows} == {
         ("False", "True"), ("True", "False"), ("True", "True")}
