@@ -27,9 +27,9 @@ class Viewer:
     """A minimal Foxglove WebSocket client: the advertised channels, subscriptions, messages
     (subscription id, log time [ns], payload)."""
 
-    def __init__(self, port: int, timeout: float = 30.0) -> None:
+    def __init__(self, port: int, timeout: float = 30.0, max_queue: int = 16) -> None:
         self._conn = connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS,
-                             open_timeout=timeout)
+                             open_timeout=timeout, max_queue=max_queue)
         self.ws = self._conn.__enter__()  # websockets' way: the connection as a context
         self.channels: dict[str, dict] = {}
         self.messages: list[tuple[int, int, bytes]] = []
@@ -113,17 +113,23 @@ def test_a_viewer_gets_every_topic_and_the_records_thinned_to_the_control_rate(s
 
 def test_a_viewer_that_does_not_read_loses_messages_and_never_holds_the_stream(sim_log):
     """The SDK queues ``foxglove.backlog`` messages for a viewer and drops the oldest: a
-    viewer that stops reading gets fewer than were sent, and publishing does not wait."""
+    viewer that stops reading gets fewer than were sent, and publishing does not wait. The
+    viewer's client holds one message and reads no more from the socket meanwhile; the
+    stream sends 15 MB, more than the loopback socket's buffers hold, so the server's queue
+    for it must overflow (a matter of sizes, not of timing)."""
     stream = _stream(backlog=16, control_hz=500.0)
-    viewer = Viewer(stream.port)
+    viewer = Viewer(stream.port, max_queue=1)
     try:
         viewer.advertised(len(TOPICS))
         viewer.subscribe(["/arm/control"])
         time.sleep(0.5)
         control = load_run(sim_log).channels["control"]
-        stream.publish("control", control)  # thousands of ticks at once, nobody reading
+        for k in range(10):  # tens of thousands of ticks at once, nobody reading
+            later = control.copy()
+            later["t"] += 100.0 * k  # ten runs' worth, one after the other
+            stream.publish("control", later)
         sent = stream.topics.counts["/arm/control"]
-        assert sent == len(control) > 1000
+        assert sent == 10 * len(control) > 30000
         viewer.until(lambda: False, 3.0)  # read what is left for us
         got = viewer.received("/arm/control")
         assert 0 < len(got) < sent

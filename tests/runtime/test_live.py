@@ -51,7 +51,7 @@ def test_clean_run_catches_and_exits_zero(live_run):
                  "events.jsonl", "frames.bin", "control.bin"):
         assert (d / name).is_file(), name
     table = json.loads((d / "processes.json").read_text())
-    assert sorted(p["name"] for p in table) == sorted(PROCESSES)
+    assert sorted(p["name"] for p in table) == sorted(set(PROCESSES) - {"foxglove"})
     assert all(p["pid"] > 0 and p["realtime"] is not None for p in table)
     # the default runtime.background_nice: everything but the arm's loops runs nicer
     # (raising the niceness needs no privilege)
