@@ -175,7 +175,10 @@ def _write(results: list[PointResult], cfg: Config, out: Path, wall: float | Non
         figures.append(plot_success_maps(results, cfg, out / "success_maps.png"))
     with (out / "results.json").open("w") as f:
         json.dump({"wall_time": wall, "points": [_point_json(r) for r in results]}, f, indent=1)
-    Console().print(_table(results, wall))
+    console = Console()
+    if not console.is_terminal:  # piped or in a log: the table unwrapped, not at 80 columns
+        console = Console(width=140)
+    console.print(_table(results, wall))
     if grid:
         Console().print("a grid sweep: no success maps (Fig. 6, the default sweep's)"
                         + ("" if "frequency" in grid else ", no Fig. 5 without a frequency "
