@@ -32,9 +32,6 @@ import multiprocessing as mp
 import signal
 import sys
 import time
-from dataclasses import dataclass
-from datetime import datetime
-from pathlib import Path
 from typing import Any, TextIO
 
 import yaml
@@ -46,6 +43,15 @@ from juggle.runtime.clock import RunClock
 from juggle.runtime.logfiles import load_run, write_channels
 from juggle.runtime.node import RunContext, entry
 from juggle.runtime.policies import Heartbeats
+from juggle.runtime.processes import (
+    SHUTDOWN_ORDER,
+    VIEWERS,
+    Outcome,
+    new_run_dir,
+    periods,
+    process_names,
+    result_tail,
+)
 from juggle.runtime.records import (
     FAULT,
     FLUSH,
@@ -64,68 +70,7 @@ from juggle.runtime.records import (
 from juggle.sim.partner import protocol
 
 POLL = 0.02  # [s] the supervisor's watch period
-START_ORDER = ("logger", "sim", "control", "mocap", "tracking", "planning", "foxglove")
-SHUTDOWN_ORDER = ("foxglove", "mocap", "tracking", "planning", "control", "sim")  # logger last
-# processes off the control path: their death, fault or stall during the run is noted and the
-# run goes on without them (a fault before the start still stops the start)
-VIEWERS = ("foxglove",)
 IDLE_STAGE = 3  # index of "idle" in the control process's stage statistic
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """How a run ended: ``code`` (0 requested, 1 fault), the one-line ``message``, the
-    process at fault (or None) and the run directory."""
-
-    code: int
-    message: str
-    process: str | None
-    run_dir: Path
-
-
-def process_names(cfg: Config) -> tuple[str, ...]:
-    """The processes of a run, in their start order: all of :data:`START_ORDER` in the
-    simulated world; in the lab (``runtime.world: lab``) no sim process (the real WAM and
-    Motive are the robot and the cameras); the foxglove process only with
-    ``foxglove.enabled`` (``juggle run --foxglove``)."""
-    return tuple(n for n in START_ORDER if (n != "sim" or cfg.runtime.world == "sim")
-                 and (n != "foxglove" or cfg.foxglove.enabled))
-
-
-def periods(cfg: Config) -> dict[str, float]:
-    """Each process's nominal cycle [s] (the unit of ``runtime.watchdog_periods``), for the
-    processes of :func:`process_names`."""
-    every = {"sim": cfg.sim.timestep, "control": 1.0 / cfg.control.rate_hz,
-             "mocap": 1.0 / cfg.mocap.rate_hz, "tracking": 1.0 / cfg.mocap.rate_hz,
-             # planning beats per poll and per SQP iteration, but one iteration (an OSQP
-             # solve) has taken over 1 s on this VM: its period counts as 50 ms
-             "planning": 0.05, "logger": 0.02, "foxglove": 0.02}
-    return {n: every[n] for n in process_names(cfg)}
-
-
-def _result_tail(summary: dict[str, Any], world: str) -> str:
-    """The end of the final line: the ground truth's returned throws (simulated world), or
-    the tracker's catches (the lab, which has no ground truth)."""
-    if world == "sim":
-        r = summary.get("robot", {})
-        return f"; {r.get('successes', 0)}/{r.get('throws', 0)} throws returned"
-    t = summary.get("tracked", {})
-    return f"; {t.get('robot_catches', 0)}/{t.get('throws_to_robot', 0)} catches tracked"
-
-
-def new_run_dir(base: str | Path) -> Path:
-    """A fresh ``<base>/<YYYYmmdd-HHMMSS>`` (with a suffix if that exists)."""
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    root = Path(base)
-    root.mkdir(parents=True, exist_ok=True)
-    for k in range(100):
-        d = root / (stamp if k == 0 else f"{stamp}-{k}")
-        try:
-            d.mkdir()
-            return d
-        except FileExistsError:
-            continue
-    raise FileExistsError(f"{root}: no free run directory for {stamp}")
 
 
 class Supervisor:
@@ -251,7 +196,7 @@ class Supervisor:
         summary = self._summarize(reason, process)
         code = 1 if fault else 0
         message = f"fault: {process}: {reason}" if fault else f"stopped: {reason}"
-        tail = _result_tail(summary, self.rt.world) if self.started else ""
+        tail = result_tail(summary, self.rt.world) if self.started else ""
         return Outcome(code, f"{message}{tail}; log: {self.run_dir}", process, self.run_dir)
 
     # -- start -------------------------------------------------------------------------------

@@ -21,14 +21,14 @@ from juggle.config import load_config
 from juggle.config.loader import REPO_ROOT
 from juggle.runtime.dashboard import ProcessView, Snapshot, SnapshotTaker, render, status_line
 from juggle.runtime.logfiles import RunLog, load_run
-from juggle.runtime.records import PROCESSES, THROW, TRUTH
-from juggle.runtime.summary import summarize
-from juggle.runtime.supervisor import (
+from juggle.runtime.processes import (
     START_ORDER,
-    _result_tail,
     periods,
     process_names,
+    result_tail,
 )
+from juggle.runtime.records import PROCESSES, THROW, TRUTH
+from juggle.runtime.summary import summarize
 from tests.cli.test_main import juggle
 from tests.runtime.conftest import start_live, wait_for, wait_live, wait_running
 
@@ -73,9 +73,9 @@ def test_the_lab_runs_no_sim_process():
 def test_the_final_line_has_no_ground_truth_in_the_lab():
     summary = {"robot": {"successes": 2, "throws": 3},
                "tracked": {"robot_catches": 4, "throws_to_robot": 5}}
-    assert _result_tail(summary, "sim") == "; 2/3 throws returned"
-    assert _result_tail(summary, "lab") == "; 4/5 catches tracked"
-    assert _result_tail({"error": "x"}, "lab") == "; 0/0 catches tracked"
+    assert result_tail(summary, "sim") == "; 2/3 throws returned"
+    assert result_tail(summary, "lab") == "; 4/5 catches tracked"
+    assert result_tail({"error": "x"}, "lab") == "; 0/0 catches tracked"
 
 
 # -- summary.json --------------------------------------------------------------------------
