@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -61,15 +61,22 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
     out = _deep_copy(data)
     for text in overrides:
         path, value = parse_override(text)
-        node = out
-        for depth, part in enumerate(path[:-1]):
-            child = node.setdefault(part, {})
-            if not isinstance(child, dict):
-                where = ".".join(path[: depth + 1])
-                raise ConfigError(f"--set {text}: '{where}' is a setting, not a section")
-            node = child
-        node[path[-1]] = value
+        set_path(out, path, value, f"--set {text}: ")
     return out
+
+
+def set_path(data: dict[str, Any], path: Sequence[str], value: Any, context: str = "") -> None:
+    """Set ``value`` at the dotted ``path`` of the plain configuration ``data``, making
+    sections on the way (:class:`ConfigError`, after ``context``, if a part of the path is a
+    setting)."""
+    node = data
+    for depth, part in enumerate(path[:-1]):
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            where = ".".join(path[: depth + 1])
+            raise ConfigError(f"{context}'{where}' is a setting, not a section")
+        node = child
+    node[path[-1]] = value
 
 
 def _deep_copy(data: dict[str, Any]) -> dict[str, Any]:

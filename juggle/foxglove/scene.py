@@ -32,9 +32,10 @@ from foxglove.messages import (
 )
 
 from juggle.foxglove.geometry import WORLD, Shape
+from juggle.tracking.ballistics import G
 from juggle.tracking.phases import Phase
 
-GRAVITY_Z = -9.81  # [m/s^2]
+GRAVITY_Z = -G  # [m/s^2]
 PHASE_RGBA: dict[Phase | None, tuple[float, float, float, float]] = {
     Phase.HELD_BY_HUMAN: (0.55, 0.35, 0.85, 1.0),
     Phase.FLIGHT_TO_ROBOT: (0.95, 0.55, 0.10, 1.0),

@@ -46,6 +46,7 @@ from juggle.planning.schedule import PlanSchedule
 from juggle.planning.trajectory import JointTrajectory
 from juggle.runtime.codec import decode_plan, frame_markers, phase_of
 from juggle.runtime.records import DECISIONS, MAX_TRACKS, MAX_VISIBLE, MODES, untext
+from juggle.tracking.phases import Phase
 
 FOXGLOVE = "foxglove"  # schema family of the SDK's message types
 # topic -> (schema name, the channels it is made from)
@@ -213,7 +214,7 @@ class Converter:
         plane = self.cfg.catch.plane_z
         others = []
         for i, ph, p, v in zip(ids, phases, pos, vel, strict=True):
-            if ph is not None and ph.value == "flight_to_robot" and i != sel:
+            if ph is Phase.FLIGHT_TO_ROBOT and i != sel:
                 c = scene.plane_crossing(p, v, plane)
                 if c is not None:
                     others.append(c)

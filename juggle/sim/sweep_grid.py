@@ -30,7 +30,7 @@ from typing import Any
 
 from juggle.config import Config, plain
 from juggle.config.fields import ConfigError, build, setting
-from juggle.config.loader import parse_override
+from juggle.config.loader import parse_override, set_path
 from juggle.config.schema import BallsConfig
 from juggle.errors import JuggleError
 from juggle.sim.sweep import SweepPoint, balls_for, format_value
@@ -96,17 +96,6 @@ def _tuples(value: Any) -> Any:
     return value
 
 
-def _set(data: dict[str, Any], path: Sequence[str], value: Any) -> None:
-    """Set the setting at ``path`` of the plain configuration ``data`` to ``value``."""
-    node = data
-    for depth, part in enumerate(path[:-1]):
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise ConfigError(f"'{'.'.join(path[: depth + 1])}' is a setting, not a section")
-        node = child
-    node[path[-1]] = plain(value)
-
-
 def with_settings(cfg: Config, settings: Iterable[tuple[str, Any]]) -> Config:
     """``cfg`` with each (dotted key, value) setting applied, validated as
     :func:`juggle.config.load_config` validates a file (:class:`ConfigError` naming the key
@@ -122,7 +111,7 @@ def with_settings(cfg: Config, settings: Iterable[tuple[str, Any]]) -> Config:
         if top not in hints:
             return build(Config, {top: {}})  # raises: names the unknown key
         data.setdefault(top, plain(getattr(cfg, top)))
-        _set(data, key.split("."), value)
+        set_path(data, key.split("."), plain(value))
     out = replace(cfg, **{top: build(hints[top], d, top) for top, d in data.items()})
     out.validate("")
     return out

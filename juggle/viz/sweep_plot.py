@@ -80,11 +80,7 @@ def plot_success_over_frequency(results: list[PointResult], cfg: Config, out: Pa
     ax2.grid(alpha=0.3, which="both")
     throws = max(r.summary["throws_to_robot"] for r in results)
     fig.suptitle(f"Simulated success against throw frequency ({throws} throws per point)")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
@@ -137,11 +133,7 @@ def plot_success_maps(results: list[PointResult], cfg: Config, out: Path,
     span = (f", {balls}-ball regime" if balls is not None else ", all points") + \
         f" ({min(pooled):.2f}-{max(pooled):.2f} Hz)"
     fig.suptitle(f"Partner target touchdown points on the catch plane{span}")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def plot_success_per_point(results: list[PointResult], out: Path) -> Path:
@@ -164,8 +156,13 @@ def plot_success_per_point(results: list[PointResult], out: Path) -> Path:
     ax.set_xlabel("robot-side success per throw [%]")
     ax.grid(alpha=0.3, axis="x")
     fig.suptitle(f"Simulated success per grid point ({n} points)")
+    return _save(fig, out)
+
+
+def _save(fig: Any, out: Path) -> Path:
+    """Lay ``fig`` out, write it to ``out`` (its directory made) and close it."""
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=130)
-    plt.close(fig)
+    _plt().close(fig)
     return out
