@@ -40,9 +40,13 @@ runtime:
   tracking_cpu: 1
   logger_cpu: 0
   sim_cpu: -1                        # there is no sim process in the lab
-  control_priority: 80               # SCHED_FIFO for the control loop (needs rtprio, e.g.
-                                     # a limits.conf entry; without it a warning, normal
-                                     # scheduling)
+  control_priority: 80               # SCHED_FIFO tiers for the whole pipeline (control 80,
+                                     # mocap 60, tracking 55, supervisor 50, planning 40,
+                                     # logger 20: the defaults). Needs rtprio for the
+                                     # operator's user, e.g. limits.conf
+                                     # '@realtime - rtprio 95'; without it every process
+                                     # runs at its runtime.<name>_nice and juggle run warns
+                                     # that other work on this PC can starve the pipeline
   lock_memory: true                  # mlockall: no page faults in the control loop
 can:
   interface: socketcan               # the Linux SocketCAN driver of the adapter (PEAK,

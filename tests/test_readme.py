@@ -11,7 +11,6 @@ import re
 import shlex
 import subprocess
 import sys
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +19,6 @@ import numpy as np
 import pytest
 
 from juggle.config.loader import REPO_ROOT
-from tests.runtime.conftest import starved
 
 README = REPO_ROOT / "README.md"
 _channels = itertools.count()
@@ -256,12 +254,6 @@ def test_usage_line_runs(line, ws):
     proc = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=REPO_ROOT,
                           timeout=600)
     out = proc.stdout + proc.stderr
-    fault = starved(out) if line.startswith("juggle run") and case.code == 0 else None
-    if fault is not None:  # the arm's right reaction to a starved machine: once more
-        warnings.warn(f"{line!r} repeated after a starvation fault: {fault}", stacklevel=1)
-        proc = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=REPO_ROOT,
-                              timeout=600)
-        out = proc.stdout + proc.stderr
     shown = f"$ {shlex.join(argv)}\n{out[-3000:]}"
     assert proc.returncode == case.code, shown
     assert case.says in out, shown

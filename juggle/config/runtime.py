@@ -44,20 +44,64 @@ class RuntimeConfig:
     control_cpu: int = setting(1, "CPU of the control process (-1: any).", ge=-1)
     logger_cpu: int = setting(0, "CPU of the logger process (-1: any).", ge=-1)
     control_priority: int = setting(
-        80, "SCHED_FIFO priority of the control process (0: the normal scheduler). Without "
-        "the privilege the process runs normally, with a warning.", ge=0, le=99,
-    )
-    sim_priority: int = setting(
-        70, "SCHED_FIFO priority of the sim process, the simulated robot (0: normal).",
+        80, "SCHED_FIFO priority of the control process, the arm's 500 Hz loop (0: the normal "
+        "scheduler). The pipeline's tiers, highest first: control, sim, mocap, tracking, "
+        "supervisor, planning, logger (README, The live system: who gets the CPU). Without "
+        "the privilege every process runs under the normal scheduler at its "
+        "runtime.<process>_nice, and `juggle run` says what that cannot guarantee; where "
+        "RLIMIT_RTPRIO allows less, the tiers are squeezed below it in the same order.",
         ge=0, le=99,
     )
-    background_nice: int = setting(
-        19, "Niceness of the mocap, tracking, planning and logger processes (0: "
-        "unchanged; control and sim keep 0). Where SCHED_FIFO is refused (no privilege), the "
-        "control and sim processes then still win their CPUs under the normal scheduler: "
-        "SIL runs of 30 s without FIFO on this 2-core VM ran clean 0 of 5 times at 0, 4 of 5 "
-        "at 10, 5 of 5 at 19 (BENCHMARKS.md, live). With FIFO it changes nothing the arm "
-        "needs.", ge=0, le=19,
+    sim_priority: int = setting(
+        70, "SCHED_FIFO priority of the sim process: the simulated WAM and world and the SIL "
+        "emulators (0: normal).", ge=0, le=99,
+    )
+    mocap_priority: int = setting(
+        60, "SCHED_FIFO priority of the mocap process (0: normal).", ge=0, le=99)
+    tracking_priority: int = setting(
+        55, "SCHED_FIFO priority of the tracking process (0: normal).", ge=0, le=99)
+    supervisor_priority: int = setting(
+        50, "SCHED_FIFO priority of `juggle run` itself: the watchdogs and the dashboard "
+        "(0: normal).", ge=0, le=99)
+    planning_priority: int = setting(
+        40, "SCHED_FIFO priority of the planning process (0: normal): below the short loops, "
+        "its solves are CPU-bound for tens of ms.", ge=0, le=99)
+    logger_priority: int = setting(
+        20, "SCHED_FIFO priority of the logger process (0: normal; its rings hold "
+        "runtime.ring_seconds behind it).", ge=0, le=99)
+    foxglove_priority: int = setting(
+        0, "SCHED_FIFO priority of the foxglove viewer (0: normal: it is off the control "
+        "path).", ge=0, le=99)
+    control_nice: int = setting(
+        0, "Niceness of the control process under the normal scheduler (its priority 0, or "
+        "SCHED_FIFO refused). Below 0 needs the privilege or RLIMIT_NICE: where refused, "
+        "every process's niceness is shifted up by the same amount.", ge=-20, le=19)
+    sim_nice: int = setting(0, "Niceness of the sim process under the normal scheduler.",
+                            ge=-20, le=19)
+    mocap_nice: int = setting(5, "Niceness of the mocap process under the normal scheduler "
+                              "(light per frame: it needs its share beside a busy process).",
+                              ge=-20, le=19)
+    tracking_nice: int = setting(
+        5, "Niceness of the tracking process under the normal scheduler (as mocap).",
+        ge=-20, le=19)
+    supervisor_nice: int = setting(
+        0, "Niceness of `juggle run` itself under the normal scheduler.", ge=-20, le=19)
+    planning_nice: int = setting(
+        19, "Niceness of the planning process under the normal scheduler (its solves would "
+        "hold the arm's loops off their CPUs: SIL runs without SCHED_FIFO ran clean 0 of 8 "
+        "times with everything at 0, BENCHMARKS.md, live).", ge=-20, le=19)
+    logger_nice: int = setting(
+        19, "Niceness of the logger process under the normal scheduler.", ge=-20, le=19)
+    foxglove_nice: int = setting(
+        10, "Niceness of the foxglove viewer under the normal scheduler.", ge=-20, le=19)
+    pinned_without_fifo: tuple[str, ...] = setting(
+        ("control", "sim"), "The processes that keep their runtime.<name>_cpu under the normal "
+        "scheduler (SCHED_FIFO refused, or their priority 0); the others run on any CPU the "
+        "kernel picks. Pinned beside a busy process, a niced one gets about 1.5 % of its CPU "
+        "and its watchdog stops the arm; unpinned, the kernel moves it to a CPU with time to "
+        "spare (BENCHMARKS.md, live_load). With SCHED_FIFO every process keeps its CPU.",
+        choices=("control", "sim", "mocap", "tracking", "planning", "logger", "foxglove",
+                 "supervisor"),
     )
     lock_memory: bool = setting(
         True, "Lock the memory of the control and sim processes (mlockall) where permitted."

@@ -16,8 +16,8 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -28,6 +28,8 @@ from juggle.ipc.ring import Ring, RingReader
 from juggle.ipc.slot import Slot
 from juggle.runtime import realtime
 from juggle.runtime.clock import RunClock
+from juggle.runtime.priority import Placement
+from juggle.runtime.processes import LOCKED
 from juggle.runtime.records import (
     FAULT,
     READY,
@@ -42,22 +44,19 @@ from juggle.runtime.records import (
     text,
 )
 
-LOCKED = ("control", "sim")  # the processes whose memory runtime.lock_memory locks
-
 
 @dataclass(frozen=True)
 class RunContext:
     """Everything a process needs to join a run: the configuration, the channel table and
-    the segment prefix, the run directory, and the real-time settings per process."""
+    the segment prefix, the run directory, and where each process runs (its
+    :class:`~juggle.runtime.priority.Placement`: CPU, SCHED_FIFO priority, niceness)."""
 
     cfg: Config
     specs: tuple[ChannelSpec, ...]
     prefix: str
     run_dir: str
-    cpus: dict[str, int | None]
-    priorities: dict[str, int | None]
+    placements: Mapping[str, Placement]
     lock_memory: bool
-    nices: dict[str, int | None] = field(default_factory=dict)
 
     def spec(self, name: str) -> ChannelSpec:
         for s in self.specs:
@@ -179,8 +178,9 @@ class Node:
 
 def entry(ctx: RunContext, name: str) -> None:
     """The target of every process: real-time settings, then ``procs.<name>.run(node)``."""
-    got, warnings = realtime.apply(ctx.cpus.get(name), ctx.priorities.get(name),
-                                   ctx.lock_memory and name in LOCKED, ctx.nices.get(name))
+    place = ctx.placements.get(name, Placement(None, None, None))
+    got, warnings = realtime.apply(place.cpu, place.fifo, ctx.lock_memory and name in LOCKED,
+                                   place.nice)
     node = Node(ctx, name)
     node.realtime = got
     for w in warnings:

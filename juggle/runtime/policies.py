@@ -55,6 +55,7 @@ class Heartbeats:
     def __init__(self, periods: dict[str, float], count: int, floor: float) -> None:
         self.limits = {name: max(count * p, floor) for name, p in periods.items()}
         self._seen: dict[str, tuple[int, float]] = {}
+        self.longest: dict[str, float] = {}  # the longest silence seen per process [s]
 
     def observe(self, name: str, seq: int, now: float) -> Stall | None:
         """Feed the heartbeat ``seq`` of ``name`` seen at ``now`` [s]; a :class:`Stall` if it
@@ -65,7 +66,15 @@ class Heartbeats:
             return None
         silent = now - last[1]
         limit = self.limits[name]
+        if silent > self.longest.get(name, 0.0):
+            self.longest[name] = silent
         return Stall(name, silent, limit) if silent > limit else None
+
+    def report(self) -> dict[str, dict[str, float]]:
+        """Per process: the longest silence the watchdog saw and its limit [s] (the
+        summary's ``watchdog``)."""
+        return {n: {"longest_silence_s": round(self.longest.get(n, 0.0), 4),
+                    "limit_s": round(lim, 4)} for n, lim in self.limits.items()}
 
     def silence(self, name: str, now: float) -> float:
         """Seconds since the heartbeat of ``name`` last changed (0 if never seen)."""

@@ -10,12 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from juggle.config import Config
+from juggle.runtime.priority import Grant, SchedulePlan, plan
 
 START_ORDER = ("logger", "sim", "control", "mocap", "tracking", "planning", "foxglove")
 SHUTDOWN_ORDER = ("foxglove", "mocap", "tracking", "planning", "control", "sim")  # logger last
 # processes off the control path: their death, fault or stall during the run is noted and the
 # run goes on without them (a fault before the start still stops the start)
 VIEWERS = ("foxglove",)
+LOCKED = ("control", "sim")  # the processes whose memory runtime.lock_memory locks
 
 
 @dataclass(frozen=True)
@@ -47,6 +49,29 @@ def periods(cfg: Config) -> dict[str, float]:
              # solve) has taken over 1 s on this VM: its period counts as 50 ms
              "planning": 0.05, "logger": 0.02, "foxglove": 0.02}
     return {n: every[n] for n in process_names(cfg)}
+
+
+def schedule(cfg: Config, names: tuple[str, ...], grant: Grant) -> SchedulePlan:
+    """The scheduling plan of the processes ``names`` and the supervisor from the
+    ``runtime.<process>_cpu / _priority / _nice`` settings and what the machine allows
+    (:mod:`juggle.runtime.priority`)."""
+    rt = cfg.runtime
+    everyone = (*names, "supervisor")
+    cpus = {p: (None if getattr(rt, f"{p}_cpu", -1) < 0 else getattr(rt, f"{p}_cpu"))
+            for p in everyone}
+    return plan(names, cpus, {p: getattr(rt, f"{p}_priority") for p in everyone},
+                {p: getattr(rt, f"{p}_nice") for p in everyone}, grant,
+                rt.pinned_without_fifo)
+
+
+def process_table(pids: dict[str, int], placements: Any,
+                  lock_memory: bool) -> list[dict[str, Any]]:
+    """The rows of ``processes.json`` as asked (``realtime``: what each got, filled in once
+    they are ready): one per process of ``pids`` in its order (the supervisor's last)."""
+    return [{"name": n, "pid": pid, "cpu": placements[n].cpu,
+             "fifo_priority": placements[n].fifo, "nice": placements[n].nice,
+             "lock_memory": lock_memory and n in LOCKED, "realtime": None}
+            for n, pid in pids.items()]
 
 
 def result_tail(summary: dict[str, Any], world: str) -> str:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import json
 import multiprocessing as mp
+import os
 import signal
 import sys
 import time
@@ -39,6 +40,7 @@ import yaml
 from juggle.config import Config, plain
 from juggle.ipc.channels import create_all, new_prefix, open_reader, open_writer, unlink_all
 from juggle.ipc.segment import memory_ordering_ok
+from juggle.runtime import realtime
 from juggle.runtime.clock import RunClock
 from juggle.runtime.logfiles import load_run, write_channels
 from juggle.runtime.node import RunContext, entry
@@ -50,7 +52,9 @@ from juggle.runtime.processes import (
     new_run_dir,
     periods,
     process_names,
+    process_table,
     result_tail,
+    schedule,
 )
 from juggle.runtime.records import (
     FAULT,
@@ -99,6 +103,8 @@ class Supervisor:
         self._lost: set[str] = set()  # viewers that died or stalled during the run
         self.notes_written: list[tuple[str, str, str]] = []
         self._table: list[dict[str, Any]] = []
+        self.beats: Heartbeats | None = None
+        self.realtime: dict[str, Any] = {}  # what the supervisor's own placement gave
 
     # -- life --------------------------------------------------------------------------------
     def run(self) -> Outcome:
@@ -158,24 +164,18 @@ class Supervisor:
             end.close()
 
     def _supervise(self) -> Outcome:
-        rt = self.rt
-        ctx = RunContext(
-            self.cfg, self.specs, self.prefix, str(self.run_dir),
-            cpus={p: (None if getattr(rt, f"{p}_cpu", -1) < 0 else getattr(rt, f"{p}_cpu"))
-                  for p in self.names},
-            priorities={p: v for p, v in (("control", rt.control_priority or None),
-                                          ("sim", rt.sim_priority or None))
-                        if p in self.names},
-            lock_memory=rt.lock_memory,
-            nices={p: rt.background_nice for p in self.names
-                   if p not in ("control", "sim") and rt.background_nice},
-        )
+        sched = schedule(self.cfg, self.names, realtime.grant(99))
+        for line in sched.messages:
+            print(f"juggle run: {line}", file=self.out, flush=True)
+        ctx = RunContext(self.cfg, self.specs, self.prefix, str(self.run_dir),
+                         sched.placements, self.rt.lock_memory)
         self._command(0, "")
         spawn = mp.get_context("spawn")
         for name in self.names:
             p = spawn.Process(target=entry, args=(ctx, name), name=f"juggle-{name}")
             p.start()
             self.procs[name] = p
+        self._place_self(sched.placements["supervisor"])
         self._write_processes(ctx)
         fault = self._wait_ready()
         if fault is None:
@@ -193,6 +193,7 @@ class Supervisor:
         process = fault[0] if fault else None
         self._stop_arm(reason, process)
         self._shutdown(process)
+        realtime.leave_fifo()  # the summary is ordinary work
         summary = self._summarize(reason, process)
         code = 1 if fault else 0
         message = f"fault: {process}: {reason}" if fault else f"stopped: {reason}"
@@ -202,20 +203,29 @@ class Supervisor:
     # -- start -------------------------------------------------------------------------------
     def _write_processes(self, ctx: RunContext | None) -> None:
         """``processes.json``: at the start what was asked; once all are ready, with what
-        each process got (``realtime``: cpu, fifo priority, niceness, locked memory)."""
+        each process got (``realtime``: cpu, fifo priority, niceness, locked memory); the
+        supervisor's own row last."""
         if ctx is not None:
-            self._table = [{"name": n, "pid": p.pid, "cpu": ctx.cpus.get(n),
-                            "fifo_priority": ctx.priorities.get(n),
-                            "nice": ctx.nices.get(n), "lock_memory": ctx.lock_memory,
-                            "realtime": None}
-                           for n, p in self.procs.items()]
+            pids = {n: p.pid for n, p in self.procs.items()} | {"supervisor": os.getpid()}
+            self._table = process_table(pids, ctx.placements, ctx.lock_memory)
+            self._table[-1]["realtime"] = self.realtime
         else:
             for row in self._table:
+                if row["name"] not in self.status:  # the supervisor itself
+                    continue
                 rec = self.status[row["name"]].read()
                 with contextlib.suppress(ValueError, TypeError):
                     row["realtime"] = json.loads(untext(rec["message"]))
         table = self._table
         (self.run_dir / "processes.json").write_text(json.dumps(table, indent=1))
+
+    def _place_self(self, place: Any) -> None:
+        """The supervisor's own tier, taken once its children are started (they would inherit
+        it)."""
+        got, warnings = realtime.apply(place.cpu, place.fifo, False, place.nice)
+        self.realtime = got
+        for w in warnings:
+            self._warn(f"supervisor: {w}")
 
     def _wait_ready(self) -> tuple[str, str] | None:
         deadline = time.monotonic() + self.rt.start_timeout
@@ -241,7 +251,8 @@ class Supervisor:
     # -- watch -------------------------------------------------------------------------------
     def _watch(self) -> tuple[tuple[str, str] | None, str]:
         rt = self.rt
-        beats = Heartbeats(periods(self.cfg), rt.watchdog_periods, rt.watchdog_min)
+        beats = self.beats = Heartbeats(periods(self.cfg), rt.watchdog_periods,
+                                        rt.watchdog_min)
         view_every = 1.0 / rt.dashboard_hz
         next_view = 0.0
         while True:
@@ -411,5 +422,7 @@ class Supervisor:
         except Exception as exc:  # the summary must not hide the run's own outcome
             summary = {"error": f"summary failed: {type(exc).__name__}: {exc}"}
         summary["exit"] = {"reason": reason, "process": process, "requested": process is None}
+        if self.beats is not None:
+            summary["watchdog"] = self.beats.report()
         (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
         return summary

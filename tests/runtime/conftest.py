@@ -12,7 +12,6 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,31 +75,12 @@ def wait_live(proc: subprocess.Popen, log_dir: Path, timeout: float = 400.0) -> 
     return LiveRun(code, out, err, run_dir_of(out))
 
 
-# A safe stop for one of these is the right reaction of the arm to a CPU the run did not get
-# (the control loop or the simulated WAM held off its core): what the tests that want a clean
-# run cannot judge on a starved machine, so such a run is repeated once (with a warning).
-STARVED = ("state_stale", "overspeed", "fault: velocity", "stalled: no heartbeat")
-
-
-def starved(text: str) -> str | None:
-    """The fault line of a run's output if the fault is one of :data:`STARVED`, else None."""
-    for line in text.splitlines():
-        if line.startswith("juggle run: fault:") and any(k in line for k in STARVED):
-            return line
-    return None
-
-
 def run_live(log_dir: Path, *extra: str, duration: float | None = 8.0,
              config: str = "config/sim.yaml") -> LiveRun:
-    """:func:`start_live` then :func:`wait_live`; a run that ended in a starvation fault
-    (:func:`starved`) is run once more in ``log_dir/again`` and that one is returned."""
-    live = wait_live(start_live(log_dir, *extra, duration=duration, config=config), log_dir)
-    fault = starved(live.stdout + live.stderr) if live.code != 0 else None
-    if fault is None:
-        return live
-    warnings.warn(f"live run repeated after a starvation fault: {fault}", stacklevel=2)
-    again = log_dir / "again"
-    return wait_live(start_live(again, *extra, duration=duration, config=config), again)
+    """:func:`start_live` then :func:`wait_live`. Run once: the scheduling plan
+    (:mod:`juggle.runtime.priority`, SCHED_FIFO for the whole pipeline where permitted, as on
+    CI) keeps a busy machine from starving it."""
+    return wait_live(start_live(log_dir, *extra, duration=duration, config=config), log_dir)
 
 
 def wait_running(proc: subprocess.Popen, log_dir: Path, seconds: float = 2.0) -> None:

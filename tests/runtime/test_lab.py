@@ -231,7 +231,7 @@ def test_a_lab_run_drives_the_wam_and_reads_motive(tmp_path):
         # the service thread ends when the supervisor closes the bus at the run's end
         assert emu.error is None or "closed by its owner" in str(emu.error), emu.error
     log = load_run(run.run_dir)
-    assert [p["name"] for p in log.processes] == list(process_names(cfg))  # no sim
+    assert [p["name"] for p in log.processes] == [*process_names(cfg), "supervisor"]  # no sim
     stages = {bytes(s).decode() for s in log.channels["control"]["stage"]}
     assert "run" in stages and "idle" in stages  # it ran, then the safe stop idled it
     assert len(log.channels["frames"]) > 100  # Motive's frames reached the log

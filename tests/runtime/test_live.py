@@ -18,7 +18,9 @@ import pytest
 
 from juggle.config import load_config
 from juggle.config.loader import REPO_ROOT
+from juggle.runtime import realtime
 from juggle.runtime.logfiles import load_run
+from juggle.runtime.processes import process_names, schedule
 from juggle.runtime.records import PROCESSES
 from tests.runtime.conftest import run_dir_of, run_live, start_live, wait_live, wait_running
 
@@ -51,18 +53,26 @@ def test_clean_run_catches_and_exits_zero(live_run):
                  "events.jsonl", "frames.bin", "control.bin"):
         assert (d / name).is_file(), name
     table = json.loads((d / "processes.json").read_text())
-    assert sorted(p["name"] for p in table) == sorted(set(PROCESSES) - {"foxglove"})
+    assert [p["name"] for p in table][-1] == "supervisor"
+    assert sorted(p["name"] for p in table) == sorted(set(PROCESSES) - {"foxglove"}
+                                                      | {"supervisor"})
     assert all(p["pid"] > 0 and p["realtime"] is not None for p in table)
-    # the default runtime.background_nice: everything but the arm's loops runs nicer
-    # (raising the niceness needs no privilege)
-    nice = {p["name"]: p["realtime"]["nice"] for p in table}
-    assert nice == {"sim": None, "control": None, "mocap": 19, "tracking": 19,
-                    "planning": 19, "logger": 19}
+    # the scheduling plan (juggle.runtime.priority): with SCHED_FIFO every process of the
+    # pipeline in its tier, without it every one at its niceness; each got what it was given
+    sched = schedule(CFG, process_names(CFG), realtime.grant(99))
+    assert f"juggle run: {sched.messages[0]}" in live_run.stdout + live_run.stderr
+    for row in table:
+        place = sched.placements[row["name"]]
+        assert row["realtime"]["fifo"] == place.fifo, row
+        assert row["realtime"]["nice"] == (None if place.fifo else place.nice), row
     run = load_run(d)
     assert not run.truncated
     summary = run.summary
     assert summary["exit"] == {"reason": "--duration 12 s elapsed", "process": None,
                                "requested": True}
+    # the longest silence each watchdog saw, against its limit (a clean run: below it)
+    assert set(summary["watchdog"]) == set(process_names(CFG))
+    assert all(0 <= d["longest_silence_s"] <= d["limit_s"] for d in summary["watchdog"].values())
     assert summary["tracked"]["robot_catches"] >= 1  # the live system catches balls
     assert summary["robot"]["catches"] >= 1
     assert summary["control"]["commands_outside_limits"] == 0

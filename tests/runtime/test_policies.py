@@ -256,3 +256,15 @@ def test_each_kind_has_its_own_offset():
     assert off.value(RETHROW_KIND) == pytest.approx(0.045)
     off.add(RETHROW_KIND, 0.02)
     assert off.value(RETHROW_KIND) == pytest.approx(0.03)
+
+
+def test_the_report_keeps_the_longest_silence_below_and_above_the_limit():
+    hb = Heartbeats({"sim": 0.125, "logger": 0.02}, count=4, floor=0.1)  # 0.5 s and 0.1 s
+    hb.observe("sim", 1, 0.0)
+    hb.observe("sim", 1, 0.25)  # silent 0.25 s
+    hb.observe("sim", 2, 0.3)  # beats: the longest stays
+    hb.observe("sim", 2, 0.4)  # silent 0.1 s
+    assert hb.report() == {"sim": {"longest_silence_s": 0.25, "limit_s": 0.5},
+                           "logger": {"longest_silence_s": 0.0, "limit_s": 0.1}}
+    assert hb.observe("sim", 2, 1.0) is not None  # a stall is the longest silence too
+    assert hb.report()["sim"]["longest_silence_s"] == 0.7

@@ -8,6 +8,7 @@ real ``mlockall(MCL_FUTURE)`` would lock every later allocation of the test proc
 import errno
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -180,3 +181,53 @@ def test_no_libc_is_a_warning(monkeypatch):
     monkeypatch.setattr(realtime.ctypes.util, "find_library", lambda _: None)
     got, warnings = realtime.apply(None, None, True)
     assert got == NOTHING and warnings[0].startswith("cannot lock memory: libc.so.6")
+
+
+# -- what the machine allows (grant) and the niceness as the normal scheduler's fallback ------
+
+
+def test_grant_probes_fifo_and_leaves_the_scheduler_as_it_was(restore):
+    before = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+    g = realtime.grant(1)
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    assert g.cpus == frozenset(os.sched_getaffinity(0))
+    assert g.fifo_max in (0, 1)
+    if g.fifo_max == 0:
+        assert g.why  # the message says why
+
+
+def _grant_in_child(*prefix: str) -> dict:
+    code = ("import dataclasses, json; from juggle.runtime import realtime; "
+            "g = realtime.grant(80); print(json.dumps([g.fifo_max, g.nice_min, g.why]))")
+    out = subprocess.run([*prefix, sys.executable, "-c", code], capture_output=True,
+                         text=True, check=True, cwd=REPO_ROOT).stdout
+    return json.loads(out)
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("setpriv") is None,
+                    reason="needs root and setpriv to take the privilege away")
+def test_without_cap_sys_nice_fifo_and_negative_niceness_are_refused():
+    assert _grant_in_child()[:2] == [80, -20]  # root
+    fifo_max, nice_min, why = _grant_in_child("setpriv", "--bounding-set=-sys_nice",
+                                              "--inh-caps=-sys_nice")
+    assert (fifo_max, nice_min) == (0, 0)
+    assert why == "no CAP_SYS_NICE and RLIMIT_RTPRIO 0"
+
+
+def test_niceness_is_the_fallback_of_a_refused_fifo(monkeypatch):
+    monkeypatch.setattr(os, "sched_setscheduler",
+                        lambda *_: (_ for _ in ()).throw(PermissionError(errno.EPERM, "no")))
+    calls = []
+    monkeypatch.setattr(os, "setpriority", lambda *a: calls.append(a))
+    monkeypatch.setattr(os, "getpriority", lambda *_: 7)
+    got, warnings = realtime.apply(None, 80, False, 7)
+    assert calls == [(os.PRIO_PROCESS, 0, 7)] and got["nice"] == 7 and got["fifo"] is None
+    assert warnings == ["cannot use SCHED_FIFO 80: [Errno 1] no"]
+
+
+def test_niceness_is_left_alone_under_fifo(monkeypatch):
+    monkeypatch.setattr(os, "sched_setscheduler", lambda *_: None)
+    calls = []
+    monkeypatch.setattr(os, "setpriority", lambda *a: calls.append(a))
+    got, warnings = realtime.apply(None, 80, False, 19)
+    assert calls == [] and got == {**NOTHING, "fifo": 80} and warnings == []
