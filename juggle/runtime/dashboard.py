@@ -100,6 +100,9 @@ class SnapshotTaker:
                 balls.append((int(b["id"][i]), "?" if ph is None else ph.value))
             selected = int(b["selected"]) if int(b["selected"]) >= 0 else None
         watchdog = "ok"
+        beats = getattr(sup, "beats", None)
+        if beats is not None and (closest := beats.closest()) is not None:
+            watchdog = f"ok (closest: {closest[0]} at {closest[1]:.0%} of its limit)"
         if sup.notes_written:
             kind, proc, msg = sup.notes_written[-1]
             if kind != "start":

@@ -76,6 +76,12 @@ class Heartbeats:
         return {n: {"longest_silence_s": round(self.longest.get(n, 0.0), 4),
                     "limit_s": round(lim, 4)} for n, lim in self.limits.items()}
 
+    def closest(self) -> tuple[str, float] | None:
+        """The process whose longest silence came closest to its limit, and that fraction of
+        the limit (None before any silence)."""
+        ratios = [(n, t / self.limits[n]) for n, t in self.longest.items() if t > 0]
+        return max(ratios, key=lambda r: r[1]) if ratios else None
+
     def silence(self, name: str, now: float) -> float:
         """Seconds since the heartbeat of ``name`` last changed (0 if never seen)."""
         last = self._seen.get(name)

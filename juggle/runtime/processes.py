@@ -4,7 +4,7 @@ them)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -59,9 +59,18 @@ def schedule(cfg: Config, names: tuple[str, ...], grant: Grant) -> SchedulePlan:
     everyone = (*names, "supervisor")
     cpus = {p: (None if getattr(rt, f"{p}_cpu", -1) < 0 else getattr(rt, f"{p}_cpu"))
             for p in everyone}
-    return plan(names, cpus, {p: getattr(rt, f"{p}_priority") for p in everyone},
-                {p: getattr(rt, f"{p}_nice") for p in everyone}, grant,
-                rt.pinned_without_fifo)
+    sched = plan(names, cpus, {p: getattr(rt, f"{p}_priority") for p in everyone},
+                 {p: getattr(rt, f"{p}_nice") for p in everyone}, grant,
+                 rt.pinned_without_fifo)
+    if rt.robot == "can" and sched.placements["control"].fifo is None:
+        warning = ("runtime.robot can without SCHED_FIFO for control: the WAM driver's 500 Hz "
+                   "CAN round trips wait for the kernel's next tick whenever a busy process "
+                   "shares their CPU; in SIL beside one busy loop 3 of 5 runs stopped safely "
+                   "(BENCHMARKS.md, live_load); give the user an rtprio limit before driving "
+                   "the real WAM")
+        sched = replace(sched, messages=(*sched.messages, f"warning: {warning}"),
+                        warnings=(*sched.warnings, warning))
+    return sched
 
 
 def process_table(pids: dict[str, int], placements: Any,

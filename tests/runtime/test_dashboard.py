@@ -17,6 +17,7 @@ from juggle.runtime.dashboard import (
     status_line,
     streaks,
 )
+from juggle.runtime.policies import Heartbeats
 from juggle.runtime.records import BALLS, PROCESSES, STATE_NAMES, STATS, STATUS, THROW, text
 from juggle.sim.truth import SUCCESS
 from juggle.tracking import Phase
@@ -267,3 +268,16 @@ def test_render_shows_what_the_mocap_process_and_the_can_driver_rejected():
     assert row["mocap markers implausible"] == "5"
     assert row["CAN frames unsolicited / malformed"] == "7 / 1"
     assert "foreign" not in out  # reasons with nothing to say are left out
+
+
+def test_the_watchdog_shows_the_process_closest_to_its_limit():
+    sup = FakeSupervisor()
+    sup.beats = Heartbeats({"tracking": 0.01, "planning": 0.05}, count=50, floor=0.25)
+    assert SnapshotTaker().take(sup).watchdog == "ok"  # no silence yet
+    sup.beats.observe("tracking", 1, 0.0)
+    sup.beats.observe("tracking", 1, 0.1)  # 0.1 s of 0.5 s
+    sup.beats.observe("planning", 1, 0.0)
+    sup.beats.observe("planning", 1, 1.5)  # 1.5 s of 2.5 s
+    s = SnapshotTaker().take(sup)
+    assert s.watchdog == "ok (closest: planning at 60% of its limit)"
+    assert status_line(s).endswith("watchdog ok (closest: planning at 60% of its limit)")

@@ -106,3 +106,12 @@ def test_a_process_name_the_setting_does_not_know_is_an_error_naming_it():
     with pytest.raises(ConfigError, match=r"runtime.pinned_without_fifo\[1\] = 'tracker'"):
         load_config(REPO_ROOT / "config/sim.yaml",
                     ["runtime.pinned_without_fifo=[control, tracker]"])
+
+
+def test_the_wam_over_can_without_fifo_is_named_in_a_warning_of_its_own():
+    cfg = load_config(REPO_ROOT / "config/sil.yaml")
+    sched = schedule(cfg, process_names(cfg), NO_PRIVILEGE)
+    assert len(sched.warnings) == 2
+    assert sched.warnings[1].startswith("runtime.robot can without SCHED_FIFO for control")
+    assert sched.messages[-1] == f"warning: {sched.warnings[1]}"
+    assert len(schedule(cfg, process_names(cfg), ROOT).warnings) == 0
