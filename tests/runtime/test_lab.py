@@ -171,7 +171,14 @@ def _play_lab(tmp_path, duration: float | None):
     emitter = NatNetEmitter(host="127.0.0.1", command_port=0, rate_hz=LAB.mocap.rate_hz)
     markers = _capture_markers(cfg)
 
+    # the lab this test plays (Motive, the WAM) runs where the sim process would: in its
+    # SCHED_FIFO tier where permitted (juggle.runtime.priority), so that a busy machine
+    # starves neither the cameras nor the arm of the run under test
+    tier = LAB.runtime.sim_priority
+
     def motive():  # the static markers at about 125 Hz, and the command port served
+        with contextlib.suppress(OSError):  # this thread only
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(tier))
         while not stop.is_set():
             emitter.serve(0.008)
             emitter.send_markers(markers)
@@ -197,7 +204,7 @@ def _play_lab(tmp_path, duration: float | None):
         # emulator's heartbeat is generous: this VM stalls the control process at times
         arm = RigidArm(q0=cfg.robot.rest_q)
         emu = WamEmulator(bus, arm, EmulatorConfig(zeroed=True, heartbeat_timeout=2.0)
-                          ).start(realtime_step=0.001)
+                          ).start(realtime_step=0.001, priority=tier)
         wait_for(lambda: (all(p.ready for p in emu.pucks) and emu.safety.ifault > 0)
                  or proc.poll() is not None, 200, "the driver to connect")
         assert emu.shift_activate(), "the operator's Shift-activate"  # on the pendant

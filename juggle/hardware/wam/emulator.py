@@ -30,6 +30,8 @@ drop to idle with zero torque, the safety module to idle, the arm gets zero torq
 
 from __future__ import annotations
 
+import contextlib
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -238,16 +240,22 @@ class WamEmulator:
                 self.bus.send(out)
         return True
 
-    def start(self, realtime_step: float | None = None) -> WamEmulator:
+    def start(self, realtime_step: float | None = None,
+              priority: int | None = None) -> WamEmulator:
         """Serve frames in a daemon thread; with ``realtime_step`` [s] also advance the arm by
-        the wall clock in steps of that size (after a stall at most 5 steps at once)."""
+        the wall clock in steps of that size (after a stall at most 5 steps at once). With
+        ``priority`` the thread runs under SCHED_FIFO at it where permitted (else as it is):
+        an emulator that plays the WAM beside a live run takes the sim process's tier."""
         self._stop.clear()
-        self._thread = threading.Thread(target=self._run, args=(realtime_step,),
+        self._thread = threading.Thread(target=self._run, args=(realtime_step, priority),
                                         name="wam-emulator", daemon=True)
         self._thread.start()
         return self
 
-    def _run(self, step: float | None) -> None:
+    def _run(self, step: float | None, priority: int | None = None) -> None:
+        if priority:
+            with contextlib.suppress(OSError, AttributeError):  # this thread only
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         last = time.monotonic()
         try:
             while not self._stop.is_set():
