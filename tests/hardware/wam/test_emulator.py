@@ -1,4 +1,8 @@
-"""The emulated pucks and safety module, frame by frame (no thread, no driver)."""
+"""The emulated pucks and safety module, frame by frame (no driver; one test starts its
+service thread)."""
+
+import os
+import time
 
 import can
 import numpy as np
@@ -10,6 +14,7 @@ from juggle.hardware.wam.properties import MotorMode, Prop, PuckType, Stat, prop
 from juggle.hardware.wam.safety import Level, SafetyMode, decode_pen
 from juggle.hardware.wam.transmission import Transmission
 from juggle.model import wam4
+from juggle.runtime import realtime
 
 MOTOR = property_map(PuckType.MOTOR, 200)
 SAFETY = property_map(PuckType.SAFETY, 200)
@@ -357,3 +362,28 @@ def test_the_service_thread_idles_the_arm_when_its_bus_dies(make_emu, bus):
     emu.stop()
     assert emu.error is not None and np.all(emu.arm.tau == 0)
     assert emu.mode is SafetyMode.IDLE
+
+
+def _thread_policy(emu):
+    return os.sched_getscheduler(emu._thread.native_id)
+
+
+def test_the_service_thread_takes_the_priority_it_is_given_where_permitted(make_emu):
+    emu = make_emu().start(priority=1)
+    try:
+        wait = time.monotonic() + 10.0
+        while time.monotonic() < wait and _thread_policy(emu) != os.SCHED_FIFO:
+            time.sleep(0.01)
+        if realtime.grant(1).fifo_max >= 1:
+            assert _thread_policy(emu) == os.SCHED_FIFO
+            assert os.sched_getparam(emu._thread.native_id).sched_priority == 1
+        else:  # without the privilege it serves as it is
+            assert _thread_policy(emu) == os.SCHED_OTHER
+        assert os.sched_getscheduler(0) != os.SCHED_FIFO  # the thread only, not this one
+    finally:
+        emu.stop()
+    other = make_emu().start()  # none asked: the normal scheduler
+    try:
+        assert _thread_policy(other) == os.SCHED_OTHER
+    finally:
+        other.stop()
