@@ -72,8 +72,13 @@ class SchedulePlan:
 
     placements: Mapping[str, Placement]
     fifo: bool  # every process that asked for SCHED_FIFO has it (possibly squeezed)
-    messages: tuple[str, ...]  # the start-of-run lines: the plan, then any warnings
+    line: str  # the plan in one line ("scheduling: control FIFO 80 cpu 1, ...")
     warnings: tuple[str, ...]
+
+    @property
+    def messages(self) -> tuple[str, ...]:
+        """The start-of-run lines: the plan, then each warning."""
+        return (self.line, *(f"warning: {w}" for w in self.warnings))
 
 
 def squeeze(asked: Mapping[str, int], fifo_max: int) -> dict[str, int]:
@@ -129,8 +134,8 @@ def plan(names: Iterable[str], cpus: Mapping[str, int | None],
             cpu = None
         placements[n] = Placement(cpu, fifo.get(n), min(19, nices.get(n, 0) + up))
     line = "scheduling: " + ", ".join(_describe(n, placements[n]) for n in names)
-    return SchedulePlan(placements, bool(asked) and set(fifo) == set(asked),
-                        (line, *(f"warning: {w}" for w in warnings)), tuple(warnings))
+    return SchedulePlan(placements, bool(asked) and set(fifo) == set(asked), line,
+                        tuple(warnings))
 
 
 def _refused(grant: Grant) -> str:

@@ -68,8 +68,7 @@ def schedule(cfg: Config, names: tuple[str, ...], grant: Grant) -> SchedulePlan:
                    "shares their CPU; in SIL beside one busy loop 3 of 5 runs stopped safely "
                    "(BENCHMARKS.md, live_load); give the user an rtprio limit before driving "
                    "the real WAM")
-        sched = replace(sched, messages=(*sched.messages, f"warning: {warning}"),
-                        warnings=(*sched.warnings, warning))
+        sched = replace(sched, warnings=(*sched.warnings, warning))
     return sched
 
 
